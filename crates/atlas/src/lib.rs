@@ -1,0 +1,1 @@
+//! Summariser: atlas dataset with derived flow-curve columns, and figures.

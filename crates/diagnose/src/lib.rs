@@ -1,0 +1,1 @@
+//! Recordings in, model calibration, mismatch location, mechanism identification.

@@ -1,0 +1,1 @@
+//! grid.yaml parsing, lazy expansion and content-addressed point ids.

@@ -1,0 +1,1 @@
+//! Evaluates one grid point with the model it names (mean-field, extended mean-field, DEM); pure.

@@ -1,0 +1,1 @@
+//! Coated-grain friction law, mu(I) closures and the mean-field models (pure library).

@@ -1,0 +1,1 @@
+//! The sweep.v1 gRPC service: coordinator, worker, leases, journal, auth.

@@ -1,0 +1,1 @@
+//! Per-point Parquet results: schema, atomic writes, reading and reconciliation.
