@@ -12,3 +12,4 @@ pub mod calibrate;
 pub mod diagnose;
 pub mod synth;
 pub mod mpi;
+pub mod slurm;

@@ -1,0 +1,2 @@
+//! `sweep submit --slurm PROFILE`: render (and submit) a pilot-allocation sbatch file.
+//! Not yet implemented.
