@@ -1,0 +1,1643 @@
+//! The DEM engine: spheres, velocity-Verlet, cell lists with a Verlet skin, slab domain
+//! decomposition over rayon threads, tangential history keyed by particle ids.
+//!
+//! # Determinism
+//! Every pair force is computed in the canonical orientation of the pair (from the lower id to
+//! the higher id) with the minimum-image separation of the stored positions, so the subdomain
+//! that computes it, and whether the partner is owned, a ghost or a periodic image, do not change
+//! a bit. Each grain then sums its pair forces in increasing partner-id order; global sums (wall
+//! forces) run over ids in order. Rebuilds are triggered by a global maximum, which does not
+//! depend on the order of evaluation. Trajectories are therefore bitwise identical for any
+//! number of threads (tested in `tests/determinism.rs`).
+
+use rayon::prelude::*;
+
+use crate::contact::{ContactFriction, ContactLaw, Material, MAX_DT_OVER_RAYLEIGH};
+use crate::error::{positive, DemError};
+use crate::halo::{
+    GhostRecord, GhostState, HistoryEntry, LocalTransport, Migrant, SendList, Transport,
+};
+
+const NONE: u32 = u32::MAX;
+
+/// What a grain does.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
+pub enum Kind {
+    /// Integrated by velocity-Verlet (translation and rotation).
+    Mobile,
+    /// A wall grain that never moves.
+    Frozen,
+    /// A wall grain of the engine's rigid body: all rigid grains share its velocity.
+    Rigid,
+}
+
+impl Kind {
+    fn to_u8(self) -> u8 {
+        match self {
+            Kind::Mobile => 0,
+            Kind::Frozen => 1,
+            Kind::Rigid => 2,
+        }
+    }
+    fn from_u8(k: u8) -> Kind {
+        match k {
+            0 => Kind::Mobile,
+            1 => Kind::Frozen,
+            _ => Kind::Rigid,
+        }
+    }
+}
+
+/// A sphere (SI units). Ids must be `0..n` in some order (they index the id-ordered outputs).
+#[derive(Clone, Debug, PartialEq)]
+pub struct Particle {
+    /// Stable id, kept through reordering and migration.
+    pub id: u32,
+    /// Radius (m).
+    pub radius: f64,
+    /// Mass (kg).
+    pub mass: f64,
+    /// Centre (m). x and y are periodic.
+    pub pos: [f64; 3],
+    /// Velocity (m s⁻¹).
+    pub vel: [f64; 3],
+    /// Angular velocity (rad s⁻¹).
+    pub omega: [f64; 3],
+    /// Mobile, frozen wall grain or rigid-wall grain.
+    pub kind: Kind,
+}
+
+/// The rigid body made of all [`Kind::Rigid`] grains (the top plate of the shear cell): it
+/// translates without rotating; along its `free` axes it obeys M dV/dt = F_contacts + F_ext,
+/// along the others its velocity is prescribed.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct RigidBody {
+    /// Mass M (kg).
+    pub mass: f64,
+    /// Velocity (m s⁻¹); prescribed along the non-free axes.
+    pub velocity: [f64; 3],
+    /// Which axes follow the force balance.
+    pub free: [bool; 3],
+    /// External force on the body (N), e.g. (0, 0, −P A).
+    pub external_force: [f64; 3],
+    /// Optional cap on |V| along the free axes (m s⁻¹), used during compaction.
+    pub max_speed: Option<f64>,
+}
+
+/// Engine settings (SI units).
+#[derive(Clone, Debug, PartialEq)]
+pub struct EngineConfig {
+    /// Periodic box length along x (m).
+    pub box_x: f64,
+    /// Periodic box length along y (m).
+    pub box_y: f64,
+    /// Time step (s); at most [`MAX_DT_OVER_RAYLEIGH`] times the Rayleigh time.
+    pub dt: f64,
+    /// Verlet skin (m): pairs closer than Rᵢ+Rⱼ+skin are listed; rebuild when a grain moved
+    /// more than skin/2.
+    pub skin: f64,
+    /// Grain material.
+    pub material: Material,
+    /// Optional adhesive pull-off force F_c (N); `None` = no adhesion.
+    pub pull_off: Option<f64>,
+    /// Worker threads; the box is cut into this many slabs when they are wide enough.
+    pub threads: usize,
+    /// Body acceleration on mobile grains (m s⁻²).
+    pub gravity: [f64; 3],
+    /// Largest overlap tolerated, as a fraction of the smaller diameter (0.05).
+    pub max_overlap: f64,
+    /// Background viscous drag rate (s⁻¹) on mobile grains, F = −m · drag · v and
+    /// T = −I · drag · ω: 0 except while compacting, where it removes the energy of rattlers.
+    pub drag: f64,
+}
+
+impl Default for EngineConfig {
+    fn default() -> Self {
+        EngineConfig {
+            box_x: 0.02,
+            box_y: 0.02,
+            dt: 2e-6,
+            skin: 1e-4,
+            material: Material::default(),
+            pull_off: None,
+            threads: 1,
+            gravity: [0.0; 3],
+            max_overlap: 0.05,
+            drag: 0.0,
+        }
+    }
+}
+
+/// Outputs of one pair force, in the canonical orientation (from `a` = lower id to `b`).
+#[derive(Clone, Copy, Debug, Default)]
+struct PairOut {
+    /// Force on `a` (N); `b` receives −f.
+    f: [f64; 3],
+    /// Torque on `a` (N m).
+    ta: [f64; 3],
+    /// Torque on `b` (N m).
+    tb: [f64; 3],
+}
+
+/// Per-contact quantities kept for the measurements.
+#[derive(Clone, Copy, Debug, Default)]
+struct PairAux {
+    mu_p: f64,
+    sliding_speed: f64,
+    normal_force: f64,
+    overlap: f64,
+}
+
+/// One contact as seen by [`Engine::for_each_contact`].
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct ContactView {
+    /// Lower id of the pair.
+    pub id_a: u32,
+    /// Higher id.
+    pub id_b: u32,
+    /// Kinds of the two grains.
+    pub kinds: [Kind; 2],
+    /// μ_p used at the last step.
+    pub mu_p: f64,
+    /// Sliding speed |v_t| (m s⁻¹).
+    pub sliding_speed: f64,
+    /// Elastic normal force F_n (N).
+    pub normal_force: f64,
+    /// Overlap δ (m).
+    pub overlap: f64,
+}
+
+/// One slab: owned grains first (`0..n_owned`), then ghosts.
+#[derive(Default)]
+struct Domain {
+    x0: f64,
+    x1: f64,
+    n_owned: usize,
+    id: Vec<u32>,
+    kind: Vec<Kind>,
+    rad: Vec<f64>,
+    inv_m: Vec<f64>,
+    inv_i: Vec<f64>,
+    pos: Vec<[f64; 3]>,
+    vel: Vec<[f64; 3]>,
+    omg: Vec<[f64; 3]>,
+    bin_x: Vec<f64>,
+    // owned only
+    frc: Vec<[f64; 3]>,
+    trq: Vec<[f64; 3]>,
+    pos0: Vec<[f64; 3]>,
+    // ghosts only (index g - n_owned): owned index of which this ghost is a periodic image
+    image_of: Vec<u32>,
+    // pair list, aligned arrays
+    pair_ab: Vec<[u32; 2]>,
+    pair_xi: Vec<[f64; 3]>,
+    pair_touch: Vec<bool>,
+    pair_out: Vec<PairOut>,
+    pair_aux: Vec<PairAux>,
+    // gather lists (CSR over owned): pair index << 1 | side(b)
+    adj_start: Vec<u32>,
+    adj: Vec<u32>,
+    // rebuild scratch
+    hist: Vec<HistoryEntry>,
+    cell_start: Vec<u32>,
+    cell_items: Vec<u32>,
+    cell_of: Vec<u32>,
+    perm: Vec<u32>,
+    adj_tmp: Vec<(u32, u32)>,
+    wall_out: Vec<(u32, [f64; 3])>,
+    err: Option<DemError>,
+}
+
+/// Geometry shared by the phases.
+#[derive(Clone, Copy)]
+struct Geom {
+    lx: f64,
+    ly: f64,
+    halo: f64,
+    skin: f64,
+    n_dom: usize,
+    width: f64,
+}
+
+impl Geom {
+    #[inline(always)]
+    fn min_image(&self, mut d: [f64; 3]) -> [f64; 3] {
+        if d[0] > 0.5 * self.lx {
+            d[0] -= self.lx;
+        } else if d[0] < -0.5 * self.lx {
+            d[0] += self.lx;
+        }
+        if d[1] > 0.5 * self.ly {
+            d[1] -= self.ly;
+        } else if d[1] < -0.5 * self.ly {
+            d[1] += self.ly;
+        }
+        d
+    }
+    fn owner_of(&self, x: f64) -> usize {
+        (((x / self.width).floor()) as isize).clamp(0, self.n_dom as isize - 1) as usize
+    }
+}
+
+/// The DEM engine, generic over the friction law (monomorphised: no dynamic dispatch per
+/// contact).
+pub struct Engine<F: ContactFriction> {
+    cfg: EngineConfig,
+    law: ContactLaw,
+    friction: F,
+    geom: Geom,
+    domains: Vec<Domain>,
+    outboxes: Vec<Vec<SendList>>,
+    migrants_out: Vec<Vec<(usize, Migrant)>>,
+    migrants_in: Vec<Vec<Migrant>>,
+    transport: LocalTransport,
+    pool: Option<rayon::ThreadPool>,
+    rigid: Option<RigidBody>,
+    rigid_force: [f64; 3],
+    frozen_force: [f64; 3],
+    wall_force_by_id: Vec<[f64; 3]>,
+    rigid_ids: Vec<u32>,
+    frozen_ids: Vec<u32>,
+    n_particles: usize,
+    step: u64,
+    rebuilds: u64,
+    force_rebuild: bool,
+}
+
+impl<F: ContactFriction> Engine<F> {
+    /// Builds the engine, validates the parameters and the time step, distributes the grains to
+    /// the slabs, builds the neighbour lists and computes the initial forces.
+    pub fn new(
+        cfg: EngineConfig,
+        friction: F,
+        particles: Vec<Particle>,
+        rigid: Option<RigidBody>,
+    ) -> Result<Self, DemError> {
+        positive("box_x", cfg.box_x)?;
+        positive("box_y", cfg.box_y)?;
+        positive("dt", cfg.dt)?;
+        positive("skin", cfg.skin)?;
+        positive("max_overlap", cfg.max_overlap)?;
+        crate::error::non_negative("drag", cfg.drag)?;
+        if cfg.threads == 0 {
+            return Err(DemError::InvalidParameter {
+                name: "threads",
+                value: 0.0,
+                reason: "must be >= 1".into(),
+            });
+        }
+        for g in cfg.gravity {
+            if !g.is_finite() {
+                return Err(DemError::InvalidParameter {
+                    name: "gravity",
+                    value: g,
+                    reason: "must be finite".into(),
+                });
+            }
+        }
+        let law = ContactLaw::new(&cfg.material, cfg.pull_off)?;
+        let n = particles.len();
+        if n == 0 {
+            return Err(DemError::InvalidSetup("no particles".into()));
+        }
+        let mut seen = vec![false; n];
+        let mut r_max: f64 = 0.0;
+        let mut rayleigh = f64::INFINITY;
+        let mut rigid_ids = Vec::new();
+        let mut frozen_ids = Vec::new();
+        for p in &particles {
+            let idx = p.id as usize;
+            if idx >= n || seen[idx] {
+                return Err(DemError::InvalidSetup(format!(
+                    "particle ids must be a permutation of 0..{n}; got {} (duplicate or out of range)",
+                    p.id
+                )));
+            }
+            seen[idx] = true;
+            positive("radius", p.radius)?;
+            positive("mass", p.mass)?;
+            for v in p.pos.iter().chain(&p.vel).chain(&p.omega) {
+                if !v.is_finite() {
+                    return Err(DemError::NonFinite {
+                        particle: p.id,
+                        step: 0,
+                        field: "initial state",
+                    });
+                }
+            }
+            r_max = r_max.max(p.radius);
+            match p.kind {
+                Kind::Mobile => {
+                    let rho = p.mass / (4.0 / 3.0 * std::f64::consts::PI * p.radius.powi(3));
+                    rayleigh = rayleigh.min(cfg.material.rayleigh_time(p.radius, rho));
+                }
+                Kind::Rigid => rigid_ids.push(p.id),
+                Kind::Frozen => frozen_ids.push(p.id),
+            }
+        }
+        rigid_ids.sort_unstable();
+        frozen_ids.sort_unstable();
+        if rayleigh.is_finite() && cfg.dt > MAX_DT_OVER_RAYLEIGH * rayleigh {
+            return Err(DemError::TimeStepTooLarge {
+                dt: cfg.dt,
+                limit: MAX_DT_OVER_RAYLEIGH * rayleigh,
+                rayleigh,
+                max_fraction: MAX_DT_OVER_RAYLEIGH,
+            });
+        }
+        if let Some(rb) = &rigid {
+            positive("rigid.mass", rb.mass)?;
+            for v in rb.velocity.iter().chain(&rb.external_force) {
+                if !v.is_finite() {
+                    return Err(DemError::InvalidParameter {
+                        name: "rigid",
+                        value: *v,
+                        reason: "velocity and force must be finite".into(),
+                    });
+                }
+            }
+        }
+        let halo = 2.0 * r_max + cfg.skin;
+        if cfg.box_y < 3.0 * halo || cfg.box_x < 3.0 * halo {
+            return Err(DemError::InvalidSetup(format!(
+                "box {} x {} m is smaller than 3 neighbour cells of {} m",
+                cfg.box_x, cfg.box_y, halo
+            )));
+        }
+        // Slabs must be wider than two halos so a grain is a ghost of one face at most.
+        let max_dom = ((cfg.box_x / (2.0 * halo)).floor() as usize).max(1);
+        let n_dom = cfg.threads.min(max_dom).max(1);
+        let geom = Geom {
+            lx: cfg.box_x,
+            ly: cfg.box_y,
+            halo,
+            skin: cfg.skin,
+            n_dom,
+            width: cfg.box_x / n_dom as f64,
+        };
+        let pool = if cfg.threads > 1 {
+            Some(
+                rayon::ThreadPoolBuilder::new()
+                    .num_threads(cfg.threads)
+                    .build()
+                    .map_err(|e| DemError::InvalidSetup(format!("thread pool: {e}")))?,
+            )
+        } else {
+            None
+        };
+        let mut domains: Vec<Domain> = (0..n_dom)
+            .map(|k| Domain {
+                x0: k as f64 * geom.width,
+                x1: if k + 1 == n_dom {
+                    geom.lx
+                } else {
+                    (k + 1) as f64 * geom.width
+                },
+                ..Default::default()
+            })
+            .collect();
+        for p in particles {
+            let mut pos = p.pos;
+            pos[0] = wrap(pos[0], geom.lx);
+            pos[1] = wrap(pos[1], geom.ly);
+            let d = &mut domains[geom.owner_of(pos[0])];
+            let (inv_m, inv_i) = match p.kind {
+                Kind::Mobile => (1.0 / p.mass, 1.0 / (0.4 * p.mass * p.radius * p.radius)),
+                _ => (0.0, 0.0),
+            };
+            d.push_owned(p.id, p.kind, p.radius, inv_m, inv_i, pos, p.vel, p.omega);
+        }
+        let mut eng = Engine {
+            cfg,
+            law,
+            friction,
+            geom,
+            outboxes: (0..n_dom).map(|_| Vec::new()).collect(),
+            migrants_out: (0..n_dom).map(|_| Vec::new()).collect(),
+            migrants_in: (0..n_dom).map(|_| Vec::new()).collect(),
+            domains,
+            transport: LocalTransport,
+            pool,
+            rigid,
+            rigid_force: [0.0; 3],
+            frozen_force: [0.0; 3],
+            wall_force_by_id: vec![[0.0; 3]; n],
+            rigid_ids,
+            frozen_ids,
+            n_particles: n,
+            step: 0,
+            rebuilds: 0,
+            force_rebuild: false,
+        };
+        eng.rebuild();
+        eng.compute_forces(false)?;
+        Ok(eng)
+    }
+
+    /// Advances one time step. On error the engine state is not meaningful any more.
+    pub fn step(&mut self) -> Result<(), DemError> {
+        let dt = self.cfg.dt;
+        // Rigid body: first half kick with the force of the previous step.
+        let rigid_v = self.rigid.as_mut().map(|rb| {
+            for ax in 0..3 {
+                if rb.free[ax] {
+                    rb.velocity[ax] +=
+                        0.5 * dt * (self.rigid_force[ax] + rb.external_force[ax]) / rb.mass;
+                }
+            }
+            clamp_speed(rb);
+            rb.velocity
+        });
+        let rv = rigid_v.unwrap_or([0.0; 3]);
+        let skin2 = (0.5 * self.geom.skin).powi(2);
+        let domains = &mut self.domains;
+        let outboxes = &mut self.outboxes;
+        let max_disp2 = match &self.pool {
+            Some(p) => p.install(|| {
+                domains
+                    .par_iter_mut()
+                    .zip(outboxes.par_iter_mut())
+                    .map(|(d, ob)| {
+                        let m = d.drift(dt, rv);
+                        d.pack(ob);
+                        m
+                    })
+                    .reduce(|| 0.0, f64::max)
+            }),
+            None => domains
+                .iter_mut()
+                .zip(outboxes.iter_mut())
+                .map(|(d, ob)| {
+                    let m = d.drift(dt, rv);
+                    d.pack(ob);
+                    m
+                })
+                .fold(0.0, f64::max),
+        };
+        self.step += 1;
+        let rebuild = max_disp2 > skin2 || self.force_rebuild;
+        if rebuild {
+            self.force_rebuild = false;
+            self.rebuild();
+        }
+        self.compute_forces(!rebuild)?;
+        // Rigid body: second half kick.
+        if let Some(rb) = self.rigid.as_mut() {
+            for ax in 0..3 {
+                if rb.free[ax] {
+                    rb.velocity[ax] +=
+                        0.5 * dt * (self.rigid_force[ax] + rb.external_force[ax]) / rb.mass;
+                }
+            }
+            clamp_speed(rb);
+        }
+        Ok(())
+    }
+
+    /// Runs `n` steps.
+    pub fn run(&mut self, n: u64) -> Result<(), DemError> {
+        for _ in 0..n {
+            self.step()?;
+        }
+        Ok(())
+    }
+
+    /// Unpacks ghosts (unless the rebuild just did), computes pair forces, gathers them per grain
+    /// in partner-id order, applies the second half kick and sums the wall forces by id.
+    fn compute_forces(&mut self, unpack: bool) -> Result<(), DemError> {
+        let law = self.law;
+        let geom = self.geom;
+        let dt = self.cfg.dt;
+        let g = self.cfg.gravity;
+        let drag = self.cfg.drag;
+        let max_ov = self.cfg.max_overlap;
+        let step = self.step;
+        let friction = &self.friction;
+        let outboxes = &self.outboxes;
+        let domains = &mut self.domains;
+        let kick = step > 0;
+        let rv = self.rigid.map(|r| r.velocity).unwrap_or([0.0; 3]);
+        let work = |k: usize, d: &mut Domain| {
+            if unpack {
+                d.unpack(k, outboxes);
+            }
+            d.pair_forces(&law, friction, &geom, dt, max_ov, step);
+            d.gather(g, drag, dt, kick, step, rv);
+        };
+        match &self.pool {
+            Some(p) => p.install(|| {
+                domains
+                    .par_iter_mut()
+                    .enumerate()
+                    .for_each(|(k, d)| work(k, d))
+            }),
+            None => domains.iter_mut().enumerate().for_each(|(k, d)| work(k, d)),
+        }
+        // Errors: report the one with the smallest particle id (deterministic).
+        let mut err: Option<DemError> = None;
+        for d in self.domains.iter_mut() {
+            if let Some(e) = d.err.take() {
+                let better = match (&err, &e) {
+                    (None, _) => true,
+                    (Some(a), b) => err_particle(b) < err_particle(a),
+                };
+                if better {
+                    err = Some(e);
+                }
+            }
+        }
+        if let Some(e) = err {
+            return Err(e);
+        }
+        for d in &self.domains {
+            for &(id, f) in &d.wall_out {
+                self.wall_force_by_id[id as usize] = f;
+            }
+        }
+        let sum = |ids: &[u32], by_id: &[[f64; 3]]| {
+            let mut s = [0.0; 3];
+            for &id in ids {
+                let f = by_id[id as usize];
+                s[0] += f[0];
+                s[1] += f[1];
+                s[2] += f[2];
+            }
+            s
+        };
+        self.rigid_force = sum(&self.rigid_ids, &self.wall_force_by_id);
+        self.frozen_force = sum(&self.frozen_ids, &self.wall_force_by_id);
+        Ok(())
+    }
+
+    /// Neighbour rebuild: saves the history per grain, wraps positions, migrates grains between
+    /// slabs with their history, sorts each slab spatially, exchanges ghosts and rebuilds the
+    /// pair lists, restoring each pair's spring from the id-keyed history.
+    fn rebuild(&mut self) {
+        self.rebuilds += 1;
+        let geom = self.geom;
+        {
+            let domains = &mut self.domains;
+            let mig = &mut self.migrants_out;
+            let work = |(k, (d, out)): (usize, (&mut Domain, &mut Vec<(usize, Migrant)>))| {
+                d.save_history();
+                d.emigrate(k, &geom, out);
+            };
+            match &self.pool {
+                Some(p) => p.install(|| {
+                    domains
+                        .par_iter_mut()
+                        .zip(mig.par_iter_mut())
+                        .enumerate()
+                        .for_each(work)
+                }),
+                None => domains
+                    .iter_mut()
+                    .zip(mig.iter_mut())
+                    .enumerate()
+                    .for_each(work),
+            }
+        }
+        self.transport
+            .route_migrants(&mut self.migrants_out, &mut self.migrants_in);
+        {
+            let domains = &mut self.domains;
+            let inc = &mut self.migrants_in;
+            let outboxes = &mut self.outboxes;
+            let work = |(k, ((d, inc), ob)): (
+                usize,
+                ((&mut Domain, &mut Vec<Migrant>), &mut Vec<SendList>),
+            )| {
+                d.immigrate(inc);
+                d.spatial_sort(&geom);
+                d.select_ghosts(k, &geom, ob);
+            };
+            match &self.pool {
+                Some(p) => p.install(|| {
+                    domains
+                        .par_iter_mut()
+                        .zip(inc.par_iter_mut())
+                        .zip(outboxes.par_iter_mut())
+                        .enumerate()
+                        .for_each(work)
+                }),
+                None => domains
+                    .iter_mut()
+                    .zip(inc.iter_mut())
+                    .zip(outboxes.iter_mut())
+                    .enumerate()
+                    .for_each(work),
+            }
+        }
+        {
+            let domains = &mut self.domains;
+            let outboxes = &self.outboxes;
+            let work = |(k, d): (usize, &mut Domain)| {
+                d.receive_ghosts(k, outboxes);
+                d.build_pairs(&geom);
+            };
+            match &self.pool {
+                Some(p) => p.install(|| domains.par_iter_mut().enumerate().for_each(work)),
+                None => domains.iter_mut().enumerate().for_each(work),
+            }
+        }
+    }
+
+    /// Forces a neighbour rebuild (with migration and spatial sort) at the next step.
+    pub fn request_rebuild(&mut self) {
+        self.force_rebuild = true;
+    }
+
+    /// Number of neighbour rebuilds so far (the initial build counts as one).
+    pub fn rebuild_count(&self) -> u64 {
+        self.rebuilds
+    }
+
+    /// Number of subdomains (slabs) actually used.
+    pub fn n_domains(&self) -> usize {
+        self.geom.n_dom
+    }
+
+    /// Number of grains owned by each subdomain.
+    pub fn domain_sizes(&self) -> Vec<usize> {
+        self.domains.iter().map(|d| d.n_owned).collect()
+    }
+
+    /// Index of the subdomain owning grain `id`.
+    pub fn owner_domain(&self, id: u32) -> Option<usize> {
+        self.domains
+            .iter()
+            .position(|d| d.id[..d.n_owned].contains(&id))
+    }
+
+    /// Steps done.
+    pub fn step_count(&self) -> u64 {
+        self.step
+    }
+
+    /// Time step (s).
+    pub fn dt(&self) -> f64 {
+        self.cfg.dt
+    }
+
+    /// Configuration.
+    pub fn config(&self) -> &EngineConfig {
+        &self.cfg
+    }
+
+    /// The derived contact constants (E*, G*, calibrated damping).
+    pub fn contact_law(&self) -> &ContactLaw {
+        &self.law
+    }
+
+    /// The rigid body, if any.
+    pub fn rigid(&self) -> Option<&RigidBody> {
+        self.rigid.as_ref()
+    }
+
+    /// The rigid body, to change its prescribed velocity or external force between steps.
+    pub fn rigid_mut(&mut self) -> Option<&mut RigidBody> {
+        self.rigid.as_mut()
+    }
+
+    /// Total contact force on the rigid grains at the last step (N), summed in id order.
+    pub fn rigid_contact_force(&self) -> [f64; 3] {
+        self.rigid_force
+    }
+
+    /// Total contact force on the frozen grains at the last step (N), summed in id order.
+    pub fn frozen_contact_force(&self) -> [f64; 3] {
+        self.frozen_force
+    }
+
+    /// Number of grains.
+    pub fn n_particles(&self) -> usize {
+        self.n_particles
+    }
+
+    /// All grains, ordered by id, with positions wrapped into the box at the last rebuild.
+    pub fn particles(&self) -> Vec<Particle> {
+        let mut out: Vec<Option<Particle>> = vec![None; self.n_particles];
+        for d in &self.domains {
+            for i in 0..d.n_owned {
+                let mass = if d.inv_m[i] > 0.0 {
+                    1.0 / d.inv_m[i]
+                } else {
+                    f64::INFINITY
+                };
+                out[d.id[i] as usize] = Some(Particle {
+                    id: d.id[i],
+                    radius: d.rad[i],
+                    mass,
+                    pos: d.pos[i],
+                    vel: d.vel[i],
+                    omega: d.omg[i],
+                    kind: d.kind[i],
+                });
+            }
+        }
+        out.into_iter().flatten().collect()
+    }
+
+    /// Fills id-indexed position and velocity arrays (resized to the number of grains).
+    pub fn snapshot(&self, pos: &mut Vec<[f64; 3]>, vel: &mut Vec<[f64; 3]>) {
+        pos.resize(self.n_particles, [0.0; 3]);
+        vel.resize(self.n_particles, [0.0; 3]);
+        for d in &self.domains {
+            for i in 0..d.n_owned {
+                pos[d.id[i] as usize] = d.pos[i];
+                vel[d.id[i] as usize] = d.vel[i];
+            }
+        }
+    }
+
+    /// Force (N) and torque (N m) on grain `id` at the last step.
+    pub fn force_torque(&self, id: u32) -> Option<([f64; 3], [f64; 3])> {
+        for d in &self.domains {
+            if let Some(i) = d.id[..d.n_owned].iter().position(|&x| x == id) {
+                return Some((d.frc[i], d.trq[i]));
+            }
+        }
+        None
+    }
+
+    /// Tangential spring ξ (m) of the pair (`a`, `b`) in canonical orientation (from the lower
+    /// to the higher id), as held by the subdomain owning the lower-id grain; `None` when the
+    /// pair is not in that subdomain's list.
+    pub fn pair_spring(&self, a: u32, b: u32) -> Option<[f64; 3]> {
+        let (lo, hi) = if a < b { (a, b) } else { (b, a) };
+        for d in &self.domains {
+            if !d.id[..d.n_owned].contains(&lo) {
+                continue;
+            }
+            for (p, ab) in d.pair_ab.iter().enumerate() {
+                if d.id[ab[0] as usize] == lo && d.id[ab[1] as usize] == hi {
+                    return Some(d.pair_xi[p]);
+                }
+            }
+        }
+        None
+    }
+
+    /// Visits every touching pair once (in the subdomain owning its lower-id grain). The visit
+    /// order depends on the decomposition: accumulate order-independent quantities (counts,
+    /// integer histograms, fixed-point sums) to keep measurements deterministic.
+    pub fn for_each_contact(&self, mut f: impl FnMut(&ContactView)) {
+        for d in &self.domains {
+            for (p, ab) in d.pair_ab.iter().enumerate() {
+                if !d.pair_touch[p] {
+                    continue;
+                }
+                let a = ab[0] as usize;
+                let owned_a = a < d.n_owned || d.image_of[a - d.n_owned] != NONE;
+                if !owned_a {
+                    continue;
+                }
+                let aux = d.pair_aux[p];
+                f(&ContactView {
+                    id_a: d.id[a],
+                    id_b: d.id[ab[1] as usize],
+                    kinds: [d.kind[a], d.kind[ab[1] as usize]],
+                    mu_p: aux.mu_p,
+                    sliding_speed: aux.sliding_speed,
+                    normal_force: aux.normal_force,
+                    overlap: aux.overlap,
+                });
+            }
+        }
+    }
+
+    /// Applies `f(id, pos, vel, omega)` to every mobile grain (e.g. to impose an initial
+    /// velocity profile). Changing positions by more than skin/2 requires
+    /// [`Engine::request_rebuild`]. Ghost copies are refreshed at the next step.
+    pub fn for_each_mobile_mut(
+        &mut self,
+        mut f: impl FnMut(u32, &[f64; 3], &mut [f64; 3], &mut [f64; 3]),
+    ) {
+        for d in self.domains.iter_mut() {
+            for i in 0..d.n_owned {
+                if d.kind[i] == Kind::Mobile {
+                    let p = d.pos[i];
+                    let (v, w) = (&mut d.vel[i], &mut d.omg[i]);
+                    f(d.id[i], &p, v, w);
+                }
+            }
+        }
+    }
+
+    /// Translational plus rotational kinetic energy of the mobile grains (J), summed in id order.
+    pub fn kinetic_energy(&self) -> f64 {
+        let mut e = vec![0.0; self.n_particles];
+        for d in &self.domains {
+            for i in 0..d.n_owned {
+                if d.kind[i] == Kind::Mobile {
+                    let v = d.vel[i];
+                    let w = d.omg[i];
+                    e[d.id[i] as usize] = 0.5 * (dot(v, v) / d.inv_m[i] + dot(w, w) / d.inv_i[i]);
+                }
+            }
+        }
+        e.iter().sum()
+    }
+
+    /// Elastic Hertz energy stored in the contacts (J): Σ (8/15) E* √R* δ^{5/2}.
+    pub fn elastic_energy(&self) -> f64 {
+        let mut s = 0.0;
+        let e_star = self.law.e_star;
+        for d in &self.domains {
+            for (p, ab) in d.pair_ab.iter().enumerate() {
+                let a = ab[0] as usize;
+                let owned_a = a < d.n_owned || d.image_of[a - d.n_owned] != NONE;
+                if !d.pair_touch[p] || !owned_a {
+                    continue;
+                }
+                let (ra, rb) = (d.rad[a], d.rad[ab[1] as usize]);
+                let r_star = ra * rb / (ra + rb);
+                s += 8.0 / 15.0 * e_star * r_star.sqrt() * d.pair_aux[p].overlap.powf(2.5);
+            }
+        }
+        s
+    }
+}
+
+fn clamp_speed(rb: &mut RigidBody) {
+    if let Some(vmax) = rb.max_speed {
+        for ax in 0..3 {
+            if rb.free[ax] {
+                rb.velocity[ax] = rb.velocity[ax].clamp(-vmax, vmax);
+            }
+        }
+    }
+}
+
+fn err_particle(e: &DemError) -> u32 {
+    match e {
+        DemError::NonFinite { particle, .. } | DemError::RunawayOverlap { particle, .. } => {
+            *particle
+        }
+        _ => u32::MAX,
+    }
+}
+
+#[inline(always)]
+fn dot(a: [f64; 3], b: [f64; 3]) -> f64 {
+    a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
+}
+
+#[inline(always)]
+fn cross(a: [f64; 3], b: [f64; 3]) -> [f64; 3] {
+    [
+        a[1] * b[2] - a[2] * b[1],
+        a[2] * b[0] - a[0] * b[2],
+        a[0] * b[1] - a[1] * b[0],
+    ]
+}
+
+fn wrap(x: f64, l: f64) -> f64 {
+    let mut y = x;
+    if y >= l {
+        y -= l;
+    }
+    if y < 0.0 {
+        y += l;
+    }
+    if !(0.0..l).contains(&y) {
+        y = y.rem_euclid(l);
+        if y >= l {
+            y = 0.0;
+        }
+    }
+    y
+}
+
+impl Domain {
+    #[allow(clippy::too_many_arguments)]
+    fn push_owned(
+        &mut self,
+        id: u32,
+        kind: Kind,
+        rad: f64,
+        inv_m: f64,
+        inv_i: f64,
+        pos: [f64; 3],
+        vel: [f64; 3],
+        omg: [f64; 3],
+    ) {
+        // Called only when there are no ghosts (construction, immigration after truncation).
+        debug_assert_eq!(self.id.len(), self.n_owned);
+        self.id.push(id);
+        self.kind.push(kind);
+        self.rad.push(rad);
+        self.inv_m.push(inv_m);
+        self.inv_i.push(inv_i);
+        self.pos.push(pos);
+        self.vel.push(vel);
+        self.omg.push(omg);
+        self.bin_x.push(pos[0]);
+        self.frc.push([0.0; 3]);
+        self.trq.push([0.0; 3]);
+        self.pos0.push(pos);
+        self.n_owned += 1;
+    }
+
+    fn truncate_to_owned(&mut self) {
+        let n = self.n_owned;
+        self.id.truncate(n);
+        self.kind.truncate(n);
+        self.rad.truncate(n);
+        self.inv_m.truncate(n);
+        self.inv_i.truncate(n);
+        self.pos.truncate(n);
+        self.vel.truncate(n);
+        self.omg.truncate(n);
+        self.bin_x.truncate(n);
+        self.image_of.clear();
+    }
+
+    /// First half kick and drift of the owned grains; returns the largest squared
+    /// displacement since the last rebuild.
+    fn drift(&mut self, dt: f64, rigid_v: [f64; 3]) -> f64 {
+        let mut m: f64 = 0.0;
+        for i in 0..self.n_owned {
+            match self.kind[i] {
+                Kind::Mobile => {
+                    let (im, ii) = (self.inv_m[i], self.inv_i[i]);
+                    let f = self.frc[i];
+                    let t = self.trq[i];
+                    let v = &mut self.vel[i];
+                    for ax in 0..3 {
+                        v[ax] += 0.5 * dt * f[ax] * im;
+                    }
+                    let w = &mut self.omg[i];
+                    for ax in 0..3 {
+                        w[ax] += 0.5 * dt * t[ax] * ii;
+                    }
+                    let v = self.vel[i];
+                    let p = &mut self.pos[i];
+                    for ax in 0..3 {
+                        p[ax] += dt * v[ax];
+                    }
+                }
+                Kind::Rigid => {
+                    self.vel[i] = rigid_v;
+                    let p = &mut self.pos[i];
+                    for ax in 0..3 {
+                        p[ax] += dt * rigid_v[ax];
+                    }
+                }
+                Kind::Frozen => continue,
+            }
+            let p = self.pos[i];
+            let q = self.pos0[i];
+            let d = [p[0] - q[0], p[1] - q[1], p[2] - q[2]];
+            m = m.max(dot(d, d));
+        }
+        m
+    }
+
+    /// Packs the per-step ghost states for every destination.
+    fn pack(&self, ob: &mut [SendList]) {
+        for sl in ob.iter_mut() {
+            for (k, &i) in sl.indices.iter().enumerate() {
+                let i = i as usize;
+                sl.states[k] = GhostState {
+                    pos: self.pos[i],
+                    vel: self.vel[i],
+                    omega: self.omg[i],
+                };
+            }
+        }
+    }
+
+    /// Copies the per-step ghost states from the senders (in source order).
+    fn unpack(&mut self, me: usize, outboxes: &[Vec<SendList>]) {
+        let mut g = self.n_owned;
+        for ob in outboxes {
+            for sl in ob.iter().filter(|s| s.dest == me) {
+                for st in &sl.states {
+                    self.pos[g] = st.pos;
+                    self.vel[g] = st.vel;
+                    self.omg[g] = st.omega;
+                    g += 1;
+                }
+            }
+        }
+        debug_assert_eq!(g, self.id.len());
+    }
+
+    #[inline(always)]
+    fn owned_index(&self, local: usize) -> Option<usize> {
+        if local < self.n_owned {
+            Some(local)
+        } else {
+            let o = self.image_of[local - self.n_owned];
+            if o == NONE {
+                None
+            } else {
+                Some(o as usize)
+            }
+        }
+    }
+
+    /// Per-grain history lists (LAMMPS `fix neigh/history`): for every touching pair, an entry
+    /// under each endpoint this slab owns, sorted by (owner, partner).
+    fn save_history(&mut self) {
+        self.hist.clear();
+        for (p, ab) in self.pair_ab.iter().enumerate() {
+            if !self.pair_touch[p] {
+                continue;
+            }
+            let (a, b) = (ab[0] as usize, ab[1] as usize);
+            let xi = self.pair_xi[p];
+            if self.owned_index(a).is_some() {
+                self.hist.push(HistoryEntry {
+                    owner: self.id[a],
+                    partner: self.id[b],
+                    xi,
+                });
+            }
+            if self.owned_index(b).is_some() {
+                self.hist.push(HistoryEntry {
+                    owner: self.id[b],
+                    partner: self.id[a],
+                    xi,
+                });
+            }
+        }
+        self.hist.sort_unstable_by_key(|h| (h.owner, h.partner));
+        self.hist.dedup_by_key(|h| (h.owner, h.partner));
+    }
+
+    /// Wraps owned positions into the box and sends the grains that left the slab, with their
+    /// history entries, to their new owner.
+    fn emigrate(&mut self, me: usize, geom: &Geom, out: &mut Vec<(usize, Migrant)>) {
+        self.truncate_to_owned();
+        let mut i = 0;
+        while i < self.n_owned {
+            let p = &mut self.pos[i];
+            p[0] = wrap(p[0], geom.lx);
+            p[1] = wrap(p[1], geom.ly);
+            let dest = geom.owner_of(p[0]);
+            if dest == me {
+                i += 1;
+                continue;
+            }
+            let id = self.id[i];
+            let lo = self.hist.partition_point(|h| h.owner < id);
+            let hi = self.hist.partition_point(|h| h.owner <= id);
+            out.push((
+                dest,
+                Migrant {
+                    id,
+                    kind: self.kind[i].to_u8(),
+                    radius: self.rad[i],
+                    inv_mass: self.inv_m[i],
+                    inv_inertia: self.inv_i[i],
+                    pos: self.pos[i],
+                    vel: self.vel[i],
+                    omega: self.omg[i],
+                    history: self.hist[lo..hi].to_vec(),
+                },
+            ));
+            // swap_remove on every owned array; order is restored by the spatial sort.
+            self.id.swap_remove(i);
+            self.kind.swap_remove(i);
+            self.rad.swap_remove(i);
+            self.inv_m.swap_remove(i);
+            self.inv_i.swap_remove(i);
+            self.pos.swap_remove(i);
+            self.vel.swap_remove(i);
+            self.omg.swap_remove(i);
+            self.bin_x.swap_remove(i);
+            self.frc.swap_remove(i);
+            self.trq.swap_remove(i);
+            self.pos0.swap_remove(i);
+            self.n_owned -= 1;
+        }
+    }
+
+    fn immigrate(&mut self, inc: &mut Vec<Migrant>) {
+        for m in inc.drain(..) {
+            self.push_owned(
+                m.id,
+                Kind::from_u8(m.kind),
+                m.radius,
+                m.inv_mass,
+                m.inv_inertia,
+                m.pos,
+                m.vel,
+                m.omega,
+            );
+            self.hist.extend_from_slice(&m.history);
+        }
+        self.hist.sort_unstable_by_key(|h| (h.owner, h.partner));
+        self.hist.dedup_by_key(|h| (h.owner, h.partner));
+    }
+
+    /// Cell grid of the slab including its halo: cell size ≥ halo width, periodic in y.
+    fn grid(&self, geom: &Geom) -> (usize, usize, usize, f64, f64, f64) {
+        let xlo = self.x0 - geom.halo;
+        let xlen = self.x1 - self.x0 + 2.0 * geom.halo;
+        let nx = ((xlen / geom.halo).floor() as usize).max(1);
+        let ny = ((geom.ly / geom.halo).floor() as usize).max(3);
+        let (mut zmin, mut zmax) = (f64::INFINITY, f64::NEG_INFINITY);
+        for p in &self.pos {
+            zmin = zmin.min(p[2]);
+            zmax = zmax.max(p[2]);
+        }
+        if !zmin.is_finite() {
+            zmin = 0.0;
+            zmax = 0.0;
+        }
+        let nz = (((zmax - zmin) / geom.halo).floor() as usize + 1).clamp(1, 1 << 16);
+        let _ = xlo;
+        (nx, ny, nz, xlen / nx as f64, geom.ly / ny as f64, zmin)
+    }
+
+    #[inline(always)]
+    fn cell_coords(
+        &self,
+        i: usize,
+        geom: &Geom,
+        g: &(usize, usize, usize, f64, f64, f64),
+    ) -> (usize, usize, usize) {
+        let (nx, ny, nz, cx, cy, zmin) = *g;
+        let xlo = self.x0 - geom.halo;
+        let ix = (((self.bin_x[i] - xlo) / cx).floor() as isize).clamp(0, nx as isize - 1) as usize;
+        let iy = (((self.pos[i][1]).rem_euclid(geom.ly) / cy).floor() as isize)
+            .clamp(0, ny as isize - 1) as usize;
+        let iz = (((self.pos[i][2] - zmin) / geom.halo).floor() as isize).clamp(0, nz as isize - 1)
+            as usize;
+        (ix, iy, iz)
+    }
+
+    /// Reorders the owned grains by cell (memory locality for the pair loop).
+    fn spatial_sort(&mut self, geom: &Geom) {
+        let n = self.n_owned;
+        let g = self.grid(geom);
+        let (_, ny, nz, ..) = g;
+        let mut keys: Vec<(u32, u32)> = (0..n)
+            .map(|i| {
+                let (ix, iy, iz) = self.cell_coords(i, geom, &g);
+                (((ix * ny + iy) * nz + iz) as u32, self.id[i])
+            })
+            .collect();
+        keys.sort_unstable();
+        self.perm.clear();
+        // Map id -> current index via a small sort of (id, index).
+        let mut by_id: Vec<(u32, u32)> = (0..n).map(|i| (self.id[i], i as u32)).collect();
+        by_id.sort_unstable();
+        for &(_, id) in &keys {
+            let k = by_id
+                .binary_search_by_key(&id, |e| e.0)
+                .expect("id present");
+            self.perm.push(by_id[k].1);
+        }
+        let perm = std::mem::take(&mut self.perm);
+        permute(&mut self.id, &perm);
+        permute(&mut self.kind, &perm);
+        permute(&mut self.rad, &perm);
+        permute(&mut self.inv_m, &perm);
+        permute(&mut self.inv_i, &perm);
+        permute(&mut self.pos, &perm);
+        permute(&mut self.vel, &perm);
+        permute(&mut self.omg, &perm);
+        permute(&mut self.frc, &perm);
+        permute(&mut self.trq, &perm);
+        for i in 0..n {
+            self.bin_x[i] = self.pos[i][0];
+            self.pos0[i] = self.pos[i];
+        }
+        self.perm = perm;
+    }
+
+    /// Chooses the grains other slabs (and this slab's periodic images) need, and packs their
+    /// rebuild records.
+    fn select_ghosts(&mut self, me: usize, geom: &Geom, ob: &mut Vec<SendList>) {
+        ob.resize_with(geom.n_dom, SendList::default);
+        for (dest, sl) in ob.iter_mut().enumerate() {
+            sl.dest = dest;
+            sl.indices.clear();
+            sl.shifts.clear();
+            sl.records.clear();
+            sl.states.clear();
+        }
+        for dest in 0..geom.n_dom {
+            let x0 = dest as f64 * geom.width;
+            let x1 = if dest + 1 == geom.n_dom {
+                geom.lx
+            } else {
+                (dest + 1) as f64 * geom.width
+            };
+            let sl = &mut ob[dest];
+            for i in 0..self.n_owned {
+                let x = self.pos[i][0];
+                for shift in [-geom.lx, 0.0, geom.lx] {
+                    if dest == me && shift == 0.0 {
+                        continue;
+                    }
+                    let xs = x + shift;
+                    let in_halo =
+                        (xs >= x0 - geom.halo && xs < x0) || (xs >= x1 && xs < x1 + geom.halo);
+                    if in_halo {
+                        sl.indices.push(i as u32);
+                        sl.shifts.push(shift);
+                        let st = GhostState {
+                            pos: self.pos[i],
+                            vel: self.vel[i],
+                            omega: self.omg[i],
+                        };
+                        sl.records.push(GhostRecord {
+                            id: self.id[i],
+                            kind: self.kind[i].to_u8(),
+                            radius: self.rad[i],
+                            inv_mass: self.inv_m[i],
+                            inv_inertia: self.inv_i[i],
+                            bin_x: xs,
+                            src_index: i as u32,
+                            state: st,
+                        });
+                        sl.states.push(st);
+                    }
+                }
+            }
+        }
+    }
+
+    fn receive_ghosts(&mut self, me: usize, outboxes: &[Vec<SendList>]) {
+        self.truncate_to_owned();
+        for (src, ob) in outboxes.iter().enumerate() {
+            for sl in ob.iter().filter(|s| s.dest == me) {
+                for r in &sl.records {
+                    self.id.push(r.id);
+                    self.kind.push(Kind::from_u8(r.kind));
+                    self.rad.push(r.radius);
+                    self.inv_m.push(r.inv_mass);
+                    self.inv_i.push(r.inv_inertia);
+                    self.pos.push(r.state.pos);
+                    self.vel.push(r.state.vel);
+                    self.omg.push(r.state.omega);
+                    self.bin_x.push(r.bin_x);
+                    self.image_of
+                        .push(if src == me { r.src_index } else { NONE });
+                }
+            }
+        }
+    }
+
+    /// Builds the pair list (owned × local within Rᵢ+Rⱼ+skin, each pair once per slab, wall–wall
+    /// pairs omitted), restores springs from the history, and builds the gather lists sorted by
+    /// partner id.
+    fn build_pairs(&mut self, geom: &Geom) {
+        let nl = self.id.len();
+        let g = self.grid(geom);
+        let (nx, ny, nz, ..) = g;
+        let ncell = nx * ny * nz;
+        self.cell_of.clear();
+        self.cell_start.clear();
+        self.cell_start.resize(ncell + 1, 0);
+        for i in 0..nl {
+            let (ix, iy, iz) = self.cell_coords(i, geom, &g);
+            let c = ((ix * ny + iy) * nz + iz) as u32;
+            self.cell_of.push(c);
+            self.cell_start[c as usize + 1] += 1;
+        }
+        for c in 0..ncell {
+            self.cell_start[c + 1] += self.cell_start[c];
+        }
+        self.cell_items.clear();
+        self.cell_items.resize(nl, 0);
+        {
+            let mut fill: Vec<u32> = self.cell_start[..ncell].to_vec();
+            for i in 0..nl {
+                let c = self.cell_of[i] as usize;
+                self.cell_items[fill[c] as usize] = i as u32;
+                fill[c] += 1;
+            }
+        }
+        self.pair_ab.clear();
+        self.pair_xi.clear();
+        self.pair_touch.clear();
+        // Searchers: owned mobile grains (against everything) and foreign mobile ghosts (against
+        // this slab's wall grains only). Wall grains never search, so each pair is found once.
+        for i in 0..nl {
+            let owned_i = i < self.n_owned;
+            let mobile_i = self.kind[i] == Kind::Mobile;
+            if !mobile_i {
+                continue;
+            }
+            if !owned_i && self.image_of[i - self.n_owned] != NONE {
+                continue;
+            }
+            let (ix, iy, iz) = self.cell_coords(i, geom, &g);
+            let idi = self.id[i];
+            for dx in -1i32..=1 {
+                let jx = ix as i32 + dx;
+                if jx < 0 || jx >= nx as i32 {
+                    continue;
+                }
+                for dy in -1i32..=1 {
+                    let jy = (iy as i32 + dy).rem_euclid(ny as i32);
+                    for dz in -1i32..=1 {
+                        let jz = iz as i32 + dz;
+                        if jz < 0 || jz >= nz as i32 {
+                            continue;
+                        }
+                        let c = (jx as usize * ny + jy as usize) * nz + jz as usize;
+                        for k in self.cell_start[c]..self.cell_start[c + 1] {
+                            let j = self.cell_items[k as usize] as usize;
+                            let idj = self.id[j];
+                            if j == i || idj == idi {
+                                continue;
+                            }
+                            let foreign_j =
+                                j >= self.n_owned && self.image_of[j - self.n_owned] == NONE;
+                            let mobile_j = self.kind[j] == Kind::Mobile;
+                            let take = if owned_i {
+                                foreign_j || !mobile_j || idi < idj
+                            } else {
+                                !foreign_j && !mobile_j
+                            };
+                            if !take {
+                                continue;
+                            }
+                            let d = geom.min_image([
+                                self.pos[i][0] - self.pos[j][0],
+                                self.pos[i][1] - self.pos[j][1],
+                                self.pos[i][2] - self.pos[j][2],
+                            ]);
+                            let rc = self.rad[i] + self.rad[j] + geom.skin;
+                            if dot(d, d) >= rc * rc {
+                                continue;
+                            }
+                            let (a, b) = if idi < idj { (i, j) } else { (j, i) };
+                            // Restore the spring from the history of the owned endpoint.
+                            let key = if owned_i { (idi, idj) } else { (idj, idi) };
+                            let xi = match self
+                                .hist
+                                .binary_search_by_key(&key, |h| (h.owner, h.partner))
+                            {
+                                Ok(k) => self.hist[k].xi,
+                                Err(_) => [0.0; 3],
+                            };
+                            self.pair_ab.push([a as u32, b as u32]);
+                            self.pair_xi.push(xi);
+                            self.pair_touch.push(false);
+                        }
+                    }
+                }
+            }
+        }
+        let np = self.pair_ab.len();
+        self.pair_out.clear();
+        self.pair_out.resize(np, PairOut::default());
+        self.pair_aux.clear();
+        self.pair_aux.resize(np, PairAux::default());
+        // Gather lists: (owned index, partner id, entry), sorted by owned index then partner id.
+        self.adj_tmp.clear();
+        for (p, ab) in self.pair_ab.iter().enumerate() {
+            let (a, b) = (ab[0] as usize, ab[1] as usize);
+            if let Some(oa) = self.owned_index(a) {
+                self.adj_tmp.push((oa as u32, (p as u32) << 1));
+            }
+            if let Some(ob) = self.owned_index(b) {
+                self.adj_tmp.push((ob as u32, ((p as u32) << 1) | 1));
+            }
+        }
+        let id = &self.id;
+        let pab = &self.pair_ab;
+        let partner = |e: u32| -> u32 {
+            let p = (e >> 1) as usize;
+            if e & 1 == 0 {
+                id[pab[p][1] as usize]
+            } else {
+                id[pab[p][0] as usize]
+            }
+        };
+        self.adj_tmp.sort_unstable_by_key(|&(o, e)| (o, partner(e)));
+        self.adj_start.clear();
+        self.adj_start.resize(self.n_owned + 1, 0);
+        self.adj.clear();
+        for &(o, e) in &self.adj_tmp {
+            self.adj_start[o as usize + 1] += 1;
+            self.adj.push(e);
+        }
+        for i in 0..self.n_owned {
+            self.adj_start[i + 1] += self.adj_start[i];
+        }
+    }
+
+    /// The contact law on every listed pair (see `contact.rs` and `docs/dem.md`).
+    #[allow(clippy::too_many_arguments)]
+    fn pair_forces<F: ContactFriction>(
+        &mut self,
+        law: &ContactLaw,
+        friction: &F,
+        geom: &Geom,
+        dt: f64,
+        max_overlap: f64,
+        step: u64,
+    ) {
+        let e4 = 4.0 / 3.0 * law.e_star;
+        let g8 = 8.0 * law.g_star;
+        let c_damp = law.damping;
+        let xt = law.tangential_damping_ratio;
+        let f_c = law.pull_off;
+        for p in 0..self.pair_ab.len() {
+            let [a, b] = self.pair_ab[p];
+            let (a, b) = (a as usize, b as usize);
+            let pa = self.pos[a];
+            let pb = self.pos[b];
+            let d = geom.min_image([pa[0] - pb[0], pa[1] - pb[1], pa[2] - pb[2]]);
+            let r2 = dot(d, d);
+            let (ra, rb) = (self.rad[a], self.rad[b]);
+            let rs = ra + rb;
+            if r2 >= rs * rs {
+                self.pair_touch[p] = false;
+                self.pair_xi[p] = [0.0; 3];
+                continue;
+            }
+            let r = r2.sqrt();
+            let inv_r = 1.0 / r;
+            let n = [d[0] * inv_r, d[1] * inv_r, d[2] * inv_r];
+            let delta = rs - r;
+            if delta > max_overlap * 2.0 * ra.min(rb) && self.err.is_none() {
+                self.err = Some(DemError::RunawayOverlap {
+                    particle: self.id[a],
+                    partner: self.id[b],
+                    step,
+                    overlap_over_d: delta / (2.0 * ra.min(rb)),
+                    limit: max_overlap,
+                });
+            }
+            let r_star = ra * rb / rs;
+            let ac = (r_star * delta).sqrt();
+            let kn = e4 * ac;
+            let f_ne = kn * delta;
+            let m_star = 1.0 / (self.inv_m[a] + self.inv_m[b]);
+            let va = self.vel[a];
+            let vb = self.vel[b];
+            let vr = [va[0] - vb[0], va[1] - vb[1], va[2] - vb[2]];
+            // v_n < 0 on approach (n points from b to a).
+            let vn = dot(vr, n);
+            let eta = c_damp * (m_star * kn).sqrt();
+            // Damped normal force, never attractive (LAMMPS `limit_damping`).
+            let f_ntot = (f_ne - eta * vn).max(0.0);
+            let la = ra - 0.5 * delta;
+            let lb = rb - 0.5 * delta;
+            let wa = self.omg[a];
+            let wb = self.omg[b];
+            let wsum = [
+                la * wa[0] + lb * wb[0],
+                la * wa[1] + lb * wb[1],
+                la * wa[2] + lb * wb[2],
+            ];
+            let wxn = cross(wsum, n);
+            let vt = [
+                vr[0] - vn * n[0] - wxn[0],
+                vr[1] - vn * n[1] - wxn[1],
+                vr[2] - vn * n[2] - wxn[2],
+            ];
+            // Mindlin spring: rotate the stored displacement into the tangent plane, keep its
+            // length, then add the tangential displacement of this step.
+            let mut xi = self.pair_xi[p];
+            let xi_len2 = dot(xi, xi);
+            if xi_len2 > 0.0 {
+                let xn = dot(xi, n);
+                let mut q = [xi[0] - xn * n[0], xi[1] - xn * n[1], xi[2] - xn * n[2]];
+                let q2 = dot(q, q);
+                if q2 > 0.0 {
+                    let s = (xi_len2 / q2).sqrt();
+                    q = [q[0] * s, q[1] * s, q[2] * s];
+                }
+                xi = q;
+            }
+            xi = [xi[0] + vt[0] * dt, xi[1] + vt[1] * dt, xi[2] + vt[2] * dt];
+            let kt = g8 * ac;
+            let eta_t = xt * eta;
+            let mut ft = [
+                -kt * xi[0] - eta_t * vt[0],
+                -kt * xi[1] - eta_t * vt[1],
+                -kt * xi[2] - eta_t * vt[2],
+            ];
+            let vt_mag = dot(vt, vt).sqrt();
+            let mu = friction.mu_p(vt_mag, f_ne);
+            let cap = mu * f_ntot;
+            let ft2 = dot(ft, ft);
+            if ft2 > cap * cap {
+                // Coulomb cap; the spring is reset to the capped force.
+                let s = if ft2 > 0.0 { cap / ft2.sqrt() } else { 0.0 };
+                ft = [ft[0] * s, ft[1] * s, ft[2] * s];
+                if kt > 0.0 {
+                    let ik = -1.0 / kt;
+                    xi = [
+                        (ft[0] + eta_t * vt[0]) * ik,
+                        (ft[1] + eta_t * vt[1]) * ik,
+                        (ft[2] + eta_t * vt[2]) * ik,
+                    ];
+                }
+            }
+            self.pair_xi[p] = xi;
+            self.pair_touch[p] = true;
+            let fn_all = f_ntot - f_c;
+            let f = [
+                fn_all * n[0] + ft[0],
+                fn_all * n[1] + ft[1],
+                fn_all * n[2] + ft[2],
+            ];
+            let nxf = cross(n, ft);
+            self.pair_out[p] = PairOut {
+                f,
+                ta: [-la * nxf[0], -la * nxf[1], -la * nxf[2]],
+                tb: [-lb * nxf[0], -lb * nxf[1], -lb * nxf[2]],
+            };
+            self.pair_aux[p] = PairAux {
+                mu_p: mu,
+                sliding_speed: vt_mag,
+                normal_force: f_ne,
+                overlap: delta,
+            };
+        }
+    }
+
+    /// Sums the pair forces per owned grain in partner-id order, then the second half kick.
+    fn gather(
+        &mut self,
+        g: [f64; 3],
+        drag: f64,
+        dt: f64,
+        kick: bool,
+        step: u64,
+        rigid_v: [f64; 3],
+    ) {
+        self.wall_out.clear();
+        for i in 0..self.n_owned {
+            let mut f = [0.0; 3];
+            let mut t = [0.0; 3];
+            for k in self.adj_start[i]..self.adj_start[i + 1] {
+                let e = self.adj[k as usize];
+                let p = (e >> 1) as usize;
+                if !self.pair_touch[p] {
+                    continue;
+                }
+                let o = &self.pair_out[p];
+                if e & 1 == 0 {
+                    f = [f[0] + o.f[0], f[1] + o.f[1], f[2] + o.f[2]];
+                    t = [t[0] + o.ta[0], t[1] + o.ta[1], t[2] + o.ta[2]];
+                } else {
+                    f = [f[0] - o.f[0], f[1] - o.f[1], f[2] - o.f[2]];
+                    t = [t[0] + o.tb[0], t[1] + o.tb[1], t[2] + o.tb[2]];
+                }
+            }
+            match self.kind[i] {
+                Kind::Mobile => {
+                    let im = self.inv_m[i];
+                    let m = 1.0 / im;
+                    f = [f[0] + m * g[0], f[1] + m * g[1], f[2] + m * g[2]];
+                    if drag > 0.0 {
+                        let v = self.vel[i];
+                        let c = m * drag;
+                        f = [f[0] - c * v[0], f[1] - c * v[1], f[2] - c * v[2]];
+                        let w = self.omg[i];
+                        let ci = drag / self.inv_i[i];
+                        t = [t[0] - ci * w[0], t[1] - ci * w[1], t[2] - ci * w[2]];
+                    }
+                    if kick {
+                        let ii = self.inv_i[i];
+                        let v = &mut self.vel[i];
+                        for ax in 0..3 {
+                            v[ax] += 0.5 * dt * f[ax] * im;
+                        }
+                        let w = &mut self.omg[i];
+                        for ax in 0..3 {
+                            w[ax] += 0.5 * dt * t[ax] * ii;
+                        }
+                    }
+                    let ok = self.vel[i]
+                        .iter()
+                        .chain(&self.pos[i])
+                        .chain(&self.omg[i])
+                        .all(|x| x.is_finite());
+                    if !ok && self.err.is_none() {
+                        self.err = Some(DemError::NonFinite {
+                            particle: self.id[i],
+                            step,
+                            field: "position/velocity",
+                        });
+                    }
+                }
+                Kind::Rigid => {
+                    self.vel[i] = rigid_v;
+                    self.wall_out.push((self.id[i], f));
+                }
+                Kind::Frozen => self.wall_out.push((self.id[i], f)),
+            }
+            self.frc[i] = f;
+            self.trq[i] = t;
+        }
+    }
+}
+
+fn permute<T: Copy>(v: &mut [T], perm: &[u32]) {
+    let old: Vec<T> = perm.iter().map(|&k| v[k as usize]).collect();
+    v[..old.len()].copy_from_slice(&old);
+}

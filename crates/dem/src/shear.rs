@@ -1,0 +1,1074 @@
+//! The pressure-imposed plane-shear rheometer of the paper's Section 7.
+//!
+//! A layer of grains between two rough walls, periodic in x and y. The bottom wall is frozen;
+//! the top wall is a rigid body (mass = the sum of its grains' masses) moving at U along x and
+//! free along z under the imposed pressure P. Each wall is a square lattice of grains of the
+//! mean diameter (a close layer that no grain can slip through) under a rough layer of
+//! randomly placed polydisperse grains. See `docs/dem.md` for every choice made here.
+//!
+//! * [`compact`] builds and compresses a random packing under P (depends only on the pressure,
+//!   the diameter, the cell, the polydispersity and the seed).
+//! * [`shear`] shears a copy of it at the speed giving the requested inertial number and
+//!   measures μ, φ, the velocity profile, the mean μ_p and the contact statistics of Appendix A.
+
+use crate::contact::{CoatedFriction, ConstantFriction, ContactFriction, Material};
+use crate::engine::{Engine, EngineConfig, Kind, Particle, RigidBody};
+use crate::error::{in_range, non_negative, positive, DemError};
+use crate::rng::SplitMix64;
+
+/// The friction law of the contacts.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum FrictionModel {
+    /// A constant μ_p.
+    Constant(f64),
+    /// The coated-grain law, eq. (8) at each contact's eq. (13), with P* = P / (P/P*).
+    Coated {
+        /// μ_dry, μ_lub∞, ΔL.
+        law: sweep_physics::FrictionLaw,
+        /// P/P* of the point.
+        p_over_pstar: f64,
+        /// b̃ = b/B.
+        b_tilde: f64,
+    },
+}
+
+/// Optional adhesion between grains.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Cohesion {
+    /// Pull-off force F_c (N): a constant attraction between touching grains.
+    pub pull_off_n: f64,
+}
+
+/// Settings of one shear point (SI units; lengths of the cell in mean diameters d).
+#[derive(Clone, Debug, PartialEq)]
+pub struct ShearConfig {
+    /// Imposed pressure P (Pa).
+    pub pressure_pa: f64,
+    /// Mean grain diameter d (m).
+    pub diameter_m: f64,
+    /// Cell length along x, in d.
+    pub cell_x_d: f64,
+    /// Cell length along y, in d.
+    pub cell_y_d: f64,
+    /// Thickness of the flowing layer at rest, in d (sets the number of flowing grains).
+    pub height_d: f64,
+    /// Half-width of the uniform diameter distribution: d_i ∈ [d(1−p), d(1+p)].
+    pub polydispersity: f64,
+    /// Requested inertial number I = γ̇ d / √(P/ρ_g).
+    pub inertial_number: f64,
+    /// Strain before any steady-state test.
+    pub min_strain: f64,
+    /// Largest strain of the shear stage; a point not steady by then reports `steady = false`.
+    pub strain_budget: f64,
+    /// Averaging window (strain) of the measurements and of the steady-state test.
+    pub window_strain: f64,
+    /// Seed of the packing.
+    pub seed: u64,
+    /// Worker threads of the engine.
+    pub threads: usize,
+    /// μ_p of the contacts during shear.
+    pub friction: FrictionModel,
+    /// Optional adhesion.
+    pub cohesion: Option<Cohesion>,
+    /// Grain density ρ_g (kg m⁻³).
+    pub density: f64,
+    /// Grain material (E, ν, e).
+    pub material: Material,
+    /// Time step as a fraction of the Rayleigh time of the smallest grain (0.05: 1.95 µs for
+    /// d = 1 mm, p = 0.1).
+    pub dt_over_rayleigh: f64,
+    /// Verlet skin, in d.
+    pub skin_d: f64,
+}
+
+impl Default for ShearConfig {
+    fn default() -> Self {
+        ShearConfig {
+            pressure_pa: 1000.0,
+            diameter_m: 1e-3,
+            cell_x_d: 20.0,
+            cell_y_d: 20.0,
+            height_d: 6.0,
+            polydispersity: 0.1,
+            inertial_number: 0.1,
+            min_strain: 2.0,
+            strain_budget: 10.0,
+            window_strain: 2.0,
+            seed: 1,
+            threads: 1,
+            friction: FrictionModel::Constant(0.5),
+            cohesion: None,
+            density: 2500.0,
+            material: Material::default(),
+            dt_over_rayleigh: 0.05,
+            skin_d: 0.1,
+        }
+    }
+}
+
+/// Constant μ_p used while compacting (the packing must not depend on the point's friction;
+/// 0.3 lies between the two branches studied, μ_p = 0.05 and 0.5).
+pub const COMPACTION_MU_P: f64 = 0.3;
+
+/// A compacted packing: the state after compaction under P, with its provenance.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Packing {
+    /// All grains, ordered by id: bottom lattice, bottom rough layer, flowing grains, top rough
+    /// layer, top lattice.
+    pub particles: Vec<Particle>,
+    /// Number of flowing grains.
+    pub n_flowing: usize,
+    /// Ids of the bottom rough layer.
+    pub bottom_rough: std::ops::Range<u32>,
+    /// Ids of the top rough layer.
+    pub top_rough: std::ops::Range<u32>,
+    /// Ids of the flowing grains.
+    pub flowing: std::ops::Range<u32>,
+    /// Mass of the top wall (kg).
+    pub wall_mass: f64,
+    /// Box lengths (m).
+    pub box_xy: [f64; 2],
+    /// Gap h between the mean centres of the two rough layers (m).
+    pub gap_m: f64,
+    /// Volume fraction of the central slab after compaction.
+    pub phi: f64,
+    /// Time step used (s).
+    pub dt: f64,
+    /// Steps of the compaction.
+    pub steps: u64,
+    /// (pressure, diameter, cell x, cell y, height, polydispersity, seed) it was built for.
+    pub key: ([f64; 6], u64),
+}
+
+/// Result of the fit of eq. (S2) to the distribution of V d² √(ρ_g P)/F_n over contacts.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct ContactFit {
+    /// α of eq. (S2).
+    pub alpha: f64,
+    /// β of eq. (S2).
+    pub beta: f64,
+    /// Scale 𝓛_max of eq. (S2) in units of V d² √(ρ_g P)/F_n, i.e. 𝓕(I) of eq. (S3)
+    /// (the mode of the density itself is (β−1)^{−1/β} times this).
+    pub peak: f64,
+}
+
+/// What a shear point measured.
+#[derive(Clone, Debug, PartialEq)]
+pub struct ShearMeasurement {
+    /// μ = τ/P from the wall forces, averaged over the window.
+    pub mu: f64,
+    /// Standard error of μ by block averaging.
+    pub mu_stderr: f64,
+    /// Volume fraction in the central slab (2d from each rough layer).
+    pub phi: f64,
+    /// Standard error of φ.
+    pub phi_stderr: f64,
+    /// I from the slope of the measured velocity profile.
+    pub i_measured: f64,
+    /// R² of the linear fit of the velocity profile (away from the walls).
+    pub profile_r2: f64,
+    /// Mean μ_p over flowing–flowing contacts.
+    pub mu_p_mean: f64,
+    /// Total strain ∫ U/h dt of the shear stage.
+    pub strain: f64,
+    /// Steps of the shear stage.
+    pub steps: u64,
+    /// All grains including walls.
+    pub n_particles: usize,
+    /// Flowing grains.
+    pub n_flowing: usize,
+    /// Whether the steady-state test passed within the strain budget.
+    pub steady: bool,
+    /// The fit of eq. (S2), when enough contacts were sampled.
+    pub contact_fit: Option<ContactFit>,
+    /// Time step (s).
+    pub dt: f64,
+    /// Mean gap h over the window (m).
+    pub gap_m: f64,
+    /// Wall-clock-independent cost measure: flowing-grain steps done.
+    pub flowing_particle_steps: u64,
+}
+
+fn validate(cfg: &ShearConfig) -> Result<(), DemError> {
+    positive("pressure_pa", cfg.pressure_pa)?;
+    positive("diameter_m", cfg.diameter_m)?;
+    in_range("cell_x_d", cfg.cell_x_d, 4.0, 1e4)?;
+    in_range("cell_y_d", cfg.cell_y_d, 4.0, 1e4)?;
+    in_range("height_d", cfg.height_d, 2.0, 1e4)?;
+    in_range("polydispersity", cfg.polydispersity, 0.0, 0.5)?;
+    positive("density", cfg.density)?;
+    in_range(
+        "dt_over_rayleigh",
+        cfg.dt_over_rayleigh,
+        1e-4,
+        crate::contact::MAX_DT_OVER_RAYLEIGH,
+    )?;
+    in_range("skin_d", cfg.skin_d, 0.01, 1.0)?;
+    cfg.material.validate()?;
+    if cfg.threads == 0 {
+        return Err(DemError::InvalidParameter {
+            name: "threads",
+            value: 0.0,
+            reason: "must be >= 1".into(),
+        });
+    }
+    Ok(())
+}
+
+fn validate_shear(cfg: &ShearConfig) -> Result<(), DemError> {
+    validate(cfg)?;
+    in_range("inertial_number", cfg.inertial_number, 1e-5, 2.0)?;
+    non_negative("min_strain", cfg.min_strain)?;
+    positive("window_strain", cfg.window_strain)?;
+    positive("strain_budget", cfg.strain_budget)?;
+    if cfg.strain_budget < cfg.min_strain + cfg.window_strain {
+        return Err(DemError::InvalidParameter {
+            name: "strain_budget",
+            value: cfg.strain_budget,
+            reason: format!(
+                "must be >= min_strain + window_strain = {}",
+                cfg.min_strain + cfg.window_strain
+            ),
+        });
+    }
+    match cfg.friction {
+        FrictionModel::Constant(m) => {
+            non_negative("friction.constant", m)?;
+        }
+        FrictionModel::Coated {
+            law,
+            p_over_pstar,
+            b_tilde,
+        } => {
+            law.validate()?;
+            positive("p_over_pstar", p_over_pstar)?;
+            non_negative("b_tilde", b_tilde)?;
+        }
+    }
+    if let Some(c) = cfg.cohesion {
+        positive("cohesion.pull_off_n", c.pull_off_n)?;
+    }
+    Ok(())
+}
+
+fn packing_key(cfg: &ShearConfig) -> ([f64; 6], u64) {
+    (
+        [
+            cfg.pressure_pa,
+            cfg.diameter_m,
+            cfg.cell_x_d,
+            cfg.cell_y_d,
+            cfg.height_d,
+            cfg.polydispersity,
+        ],
+        cfg.seed,
+    )
+}
+
+fn time_step(cfg: &ShearConfig) -> f64 {
+    let r_min = 0.5 * cfg.diameter_m * (1.0 - cfg.polydispersity);
+    cfg.dt_over_rayleigh * cfg.material.rayleigh_time(r_min, cfg.density)
+}
+
+fn sphere_mass(r: f64, rho: f64) -> f64 {
+    rho * 4.0 / 3.0 * std::f64::consts::PI * r * r * r
+}
+
+/// Periodic-in-xy hash grid for random sequential addition.
+struct Rsa {
+    lx: f64,
+    ly: f64,
+    cs: f64,
+    nx: usize,
+    ny: usize,
+    z0: f64,
+    nz: usize,
+    cells: Vec<Vec<usize>>,
+    spheres: Vec<([f64; 3], f64)>,
+}
+
+impl Rsa {
+    fn new(lx: f64, ly: f64, z0: f64, z1: f64, cs: f64) -> Self {
+        let nx = ((lx / cs).floor() as usize).max(1);
+        let ny = ((ly / cs).floor() as usize).max(1);
+        let nz = (((z1 - z0) / cs).ceil() as usize).max(1) + 2;
+        Rsa {
+            lx,
+            ly,
+            cs,
+            nx,
+            ny,
+            z0,
+            nz,
+            cells: vec![Vec::new(); nx * ny * nz],
+            spheres: Vec::new(),
+        }
+    }
+    fn cell(&self, p: [f64; 3]) -> (usize, usize, usize) {
+        let ix = ((p[0] / self.lx * self.nx as f64).floor() as isize).rem_euclid(self.nx as isize)
+            as usize;
+        let iy = ((p[1] / self.ly * self.ny as f64).floor() as isize).rem_euclid(self.ny as isize)
+            as usize;
+        let iz = (((p[2] - self.z0) / self.cs).floor() as isize + 1).clamp(0, self.nz as isize - 1)
+            as usize;
+        (ix, iy, iz)
+    }
+    fn fits(&self, p: [f64; 3], r: f64) -> bool {
+        let (ix, iy, iz) = self.cell(p);
+        for dx in -1isize..=1 {
+            for dy in -1isize..=1 {
+                for dz in -1isize..=1 {
+                    let jz = iz as isize + dz;
+                    if jz < 0 || jz >= self.nz as isize {
+                        continue;
+                    }
+                    let jx = (ix as isize + dx).rem_euclid(self.nx as isize) as usize;
+                    let jy = (iy as isize + dy).rem_euclid(self.ny as isize) as usize;
+                    for &k in &self.cells[(jx * self.ny + jy) * self.nz + jz as usize] {
+                        let (q, rq) = self.spheres[k];
+                        let mut d = [p[0] - q[0], p[1] - q[1], p[2] - q[2]];
+                        d[0] -= self.lx * (d[0] / self.lx).round();
+                        d[1] -= self.ly * (d[1] / self.ly).round();
+                        if d[0] * d[0] + d[1] * d[1] + d[2] * d[2] < (r + rq) * (r + rq) {
+                            return false;
+                        }
+                    }
+                }
+            }
+        }
+        true
+    }
+    fn add(&mut self, p: [f64; 3], r: f64) {
+        let (ix, iy, iz) = self.cell(p);
+        self.cells[(ix * self.ny + iy) * self.nz + iz].push(self.spheres.len());
+        self.spheres.push((p, r));
+    }
+}
+
+/// Builds the walls and a loose random packing, then compresses it under P (constant μ_p =
+/// [`COMPACTION_MU_P`], top-wall speed capped at 0.5 √(P/ρ_g)) until the wall is at rest, the
+/// wall force balances P A within 1% and the grains' kinetic energy is negligible.
+pub fn compact(cfg: &ShearConfig) -> Result<Packing, DemError> {
+    validate(cfg)?;
+    let d = cfg.diameter_m;
+    let p = cfg.polydispersity;
+    let rho = cfg.density;
+    let (lx, ly) = (cfg.cell_x_d * d, cfg.cell_y_d * d);
+    let area = lx * ly;
+    let mut rng = SplitMix64::new(cfg.seed);
+    let mut parts: Vec<Particle> = Vec::new();
+    let mut push = |parts: &mut Vec<Particle>, r: f64, pos: [f64; 3], kind: Kind| {
+        let id = parts.len() as u32;
+        parts.push(Particle {
+            id,
+            radius: r,
+            mass: sphere_mass(r, rho),
+            pos,
+            vel: [0.0; 3],
+            omega: [0.0; 3],
+            kind,
+        });
+        id
+    };
+    let nlx = cfg.cell_x_d.round().max(1.0) as usize;
+    let nly = cfg.cell_y_d.round().max(1.0) as usize;
+    let lattice =
+        |parts: &mut Vec<Particle>,
+         z: f64,
+         kind: Kind,
+         push: &mut dyn FnMut(&mut Vec<Particle>, f64, [f64; 3], Kind) -> u32| {
+            for i in 0..nlx {
+                for j in 0..nly {
+                    let pos = [
+                        (i as f64 + 0.5) * lx / nlx as f64,
+                        (j as f64 + 0.5) * ly / nly as f64,
+                        z,
+                    ];
+                    push(parts, 0.5 * d, pos, kind);
+                }
+            }
+        };
+    // Bottom wall: lattice at z = 0, rough layer with centres in [0.6, 0.9] d.
+    lattice(&mut parts, 0.0, Kind::Frozen, &mut push);
+    let draw_r = |rng: &mut SplitMix64| 0.5 * d * (1.0 + p * (2.0 * rng.uniform() - 1.0));
+    let rough_layer = |rng: &mut SplitMix64, z_lo: f64, z_hi: f64| -> Vec<([f64; 3], f64)> {
+        let mut rsa = Rsa::new(lx, ly, z_lo - d, z_hi + d, 1.2 * d);
+        let attempts = (40.0 * area / (d * d)) as usize;
+        for _ in 0..attempts {
+            let r = draw_r(rng);
+            let pos = [
+                rng.range(0.0, lx),
+                rng.range(0.0, ly),
+                rng.range(z_lo, z_hi),
+            ];
+            if rsa.fits(pos, r) {
+                rsa.add(pos, r);
+            }
+        }
+        rsa.spheres
+    };
+    let bottom = rough_layer(&mut rng, 0.6 * d, 0.9 * d);
+    let b0 = parts.len() as u32;
+    for &(pos, r) in &bottom {
+        push(&mut parts, r, pos, Kind::Frozen);
+    }
+    let bottom_rough = b0..parts.len() as u32;
+    // Flowing grains: N = 0.62 A h / ⟨V⟩ (about h thick once compacted), placed by RSA at
+    // φ ≈ 0.3 above the bottom rough layer.
+    let mean_s3 = if p > 0.0 {
+        ((1.0 + p).powi(4) - (1.0 - p).powi(4)) / (8.0 * p)
+    } else {
+        1.0
+    };
+    let v_mean = std::f64::consts::PI / 6.0 * d * d * d * mean_s3;
+    let n_flow = (0.62 * area * cfg.height_d * d / v_mean).round() as usize;
+    let z_lo = 0.9 * d + 0.05 * d;
+    let h0 = n_flow as f64 * v_mean / (0.3 * area);
+    let z_hi = z_lo + h0;
+    let mut rsa = Rsa::new(lx, ly, 0.0, z_hi + 2.0 * d, 1.2 * d);
+    for &(pos, r) in &bottom {
+        rsa.add(pos, r);
+    }
+    let f0 = parts.len() as u32;
+    let mut tries = 0usize;
+    while (parts.len() as u32 - f0) < n_flow as u32 {
+        tries += 1;
+        if tries > 1000 * n_flow + 100_000 {
+            return Err(DemError::InvalidSetup(format!(
+                "could not place {n_flow} grains at random (placed {})",
+                parts.len() as u32 - f0
+            )));
+        }
+        let r = draw_r(&mut rng);
+        let pos = [
+            rng.range(0.0, lx),
+            rng.range(0.0, ly),
+            rng.range(z_lo, z_hi),
+        ];
+        if rsa.fits(pos, r) {
+            rsa.add(pos, r);
+            push(&mut parts, r, pos, Kind::Mobile);
+        }
+    }
+    let flowing = f0..parts.len() as u32;
+    // Top wall, mirrored: rough centres in [z_t, z_t + 0.3 d], lattice at z_t + 0.9 d.
+    let z_t = z_hi + d * (1.0 + p) + 0.05 * d;
+    let top = rough_layer(&mut rng, z_t, z_t + 0.3 * d);
+    let t0 = parts.len() as u32;
+    for &(pos, r) in &top {
+        push(&mut parts, r, pos, Kind::Rigid);
+    }
+    let top_rough = t0..parts.len() as u32;
+    lattice(&mut parts, z_t + 0.9 * d, Kind::Rigid, &mut push);
+    let wall_mass: f64 = parts
+        .iter()
+        .filter(|q| q.kind == Kind::Rigid)
+        .map(|q| q.mass)
+        .sum();
+    let masses: Vec<f64> = parts.iter().map(|q| q.mass).collect();
+
+    let dt = time_step(cfg);
+    let v_p = (cfg.pressure_pa / rho).sqrt();
+    let ecfg = EngineConfig {
+        box_x: lx,
+        box_y: ly,
+        dt,
+        skin: cfg.skin_d * d,
+        material: cfg.material,
+        pull_off: None,
+        threads: cfg.threads,
+        gravity: [0.0; 3],
+        max_overlap: 0.05,
+        // Drag time 20 d/√(P/ρ_g) (~30 ms): much longer than a collision, short enough to
+        // bring rattlers to rest.
+        drag: v_p / (20.0 * d),
+    };
+    let rigid = RigidBody {
+        mass: wall_mass,
+        velocity: [0.0; 3],
+        free: [false, false, true],
+        external_force: [0.0, 0.0, -cfg.pressure_pa * area],
+        max_speed: Some(0.5 * v_p),
+    };
+    let mut eng = Engine::new(ecfg, ConstantFriction(COMPACTION_MU_P), parts, Some(rigid))?;
+    // Convergence: checked every 1000 steps after the wall has travelled to the packing.
+    let m_mean = sphere_mass(0.5 * d, rho) * mean_s3;
+    let ke_tol = 1e-5 * 0.5 * m_mean * v_p * v_p * n_flow as f64;
+    let max_steps = (400.0 * d / v_p / dt) as u64 + 100_000;
+    let mut settled_checks = 0;
+    loop {
+        eng.run(1000)?;
+        let vz = eng.rigid().map(|r| r.velocity[2]).unwrap_or(0.0);
+        let fz = eng.rigid_contact_force()[2];
+        let ke = eng.kinetic_energy();
+        let ok = vz.abs() < 1e-3 * v_p
+            && (fz - cfg.pressure_pa * area).abs() < 0.01 * cfg.pressure_pa * area
+            && ke < ke_tol;
+        settled_checks = if ok { settled_checks + 1 } else { 0 };
+        if settled_checks >= 3 {
+            break;
+        }
+        if eng.step_count() > max_steps {
+            return Err(DemError::InvalidSetup(format!(
+                "compaction did not settle within {max_steps} steps (wall v_z = {vz:e} m/s, F_z/PA = {}, KE = {ke:e} J)",
+                fz / (cfg.pressure_pa * area)
+            )));
+        }
+    }
+    let steps = eng.step_count();
+    let mut particles = eng.particles();
+    for q in particles.iter_mut() {
+        q.mass = masses[q.id as usize];
+        if q.kind == Kind::Rigid {
+            q.vel = [0.0; 3];
+        }
+    }
+    let (zb, zt) = rough_planes(&particles, &bottom_rough, &top_rough);
+    let phi = slab_phi(&particles, &flowing, zb + 2.0 * d, zt - 2.0 * d, area);
+    Ok(Packing {
+        particles,
+        n_flowing: n_flow,
+        bottom_rough,
+        top_rough,
+        flowing,
+        wall_mass,
+        box_xy: [lx, ly],
+        gap_m: zt - zb,
+        phi,
+        dt,
+        steps,
+        key: packing_key(cfg),
+    })
+}
+
+fn rough_planes(
+    ps: &[Particle],
+    bottom: &std::ops::Range<u32>,
+    top: &std::ops::Range<u32>,
+) -> (f64, f64) {
+    let mean = |r: &std::ops::Range<u32>| {
+        let s: f64 = r.clone().map(|i| ps[i as usize].pos[2]).sum();
+        s / (r.end - r.start).max(1) as f64
+    };
+    (mean(bottom), mean(top))
+}
+
+/// Volume fraction of the flowing grains in the slab z ∈ [z0, z1] (sphere–slab intersection
+/// volumes, summed in id order).
+fn slab_phi(ps: &[Particle], flowing: &std::ops::Range<u32>, z0: f64, z1: f64, area: f64) -> f64 {
+    if z1 <= z0 {
+        return f64::NAN;
+    }
+    let mut v = 0.0;
+    for i in flowing.clone() {
+        let q = &ps[i as usize];
+        v += sphere_slab_volume(q.pos[2], q.radius, z0, z1);
+    }
+    v / (area * (z1 - z0))
+}
+
+fn slab_pos_phi(
+    pos: &[[f64; 3]],
+    rad: &[f64],
+    flowing: &std::ops::Range<u32>,
+    z0: f64,
+    z1: f64,
+    area: f64,
+) -> f64 {
+    let mut v = 0.0;
+    for i in flowing.clone() {
+        v += sphere_slab_volume(pos[i as usize][2], rad[i as usize], z0, z1);
+    }
+    v / (area * (z1 - z0))
+}
+
+/// Volume of the part of a sphere (centre height z, radius r) between the planes z0 < z1.
+fn sphere_slab_volume(z: f64, r: f64, z0: f64, z1: f64) -> f64 {
+    // V(h) = π h² (3r − h)/3 is the cap of height h below a plane at z − r + h.
+    let below = |zp: f64| -> f64 {
+        let h = (zp - (z - r)).clamp(0.0, 2.0 * r);
+        std::f64::consts::PI * h * h * (3.0 * r - h) / 3.0
+    };
+    below(z1) - below(z0)
+}
+
+/// Block-averaging mean and standard error with `nb` blocks.
+fn block_stats(x: &[f64], nb: usize) -> (f64, f64) {
+    let n = x.len();
+    if n == 0 {
+        return (f64::NAN, f64::NAN);
+    }
+    let mean = x.iter().sum::<f64>() / n as f64;
+    let nb = nb.min(n).max(1);
+    if nb < 2 {
+        return (mean, f64::INFINITY);
+    }
+    let bs = n / nb;
+    let means: Vec<f64> = (0..nb)
+        .map(|b| x[b * bs..(b + 1) * bs].iter().sum::<f64>() / bs as f64)
+        .collect();
+    let mb = means.iter().sum::<f64>() / nb as f64;
+    let var = means.iter().map(|m| (m - mb) * (m - mb)).sum::<f64>() / (nb - 1) as f64;
+    (mean, (var / nb as f64).sqrt())
+}
+
+/// Steady-state test on a window: the means of its two halves agree within twice their
+/// combined block-averaging standard error (floor `tol`).
+fn halves_agree(x: &[f64], tol: f64) -> bool {
+    let n = x.len();
+    if n < 20 {
+        return false;
+    }
+    let (a, b) = x.split_at(n / 2);
+    let (ma, sa) = block_stats(a, 5);
+    let (mb, sb) = block_stats(b, 5);
+    (ma - mb).abs() <= 2.0 * (sa * sa + sb * sb).sqrt() + tol
+}
+
+const HIST_DECADES_LO: i32 = -9;
+const HIST_BINS_PER_DECADE: usize = 10;
+const HIST_BINS: usize = 12 * HIST_BINS_PER_DECADE;
+const PROFILE_BINS: usize = 12;
+/// Fixed-point scale of the μ_p sums (integer sums do not depend on the visit order).
+const MU_FIXED: f64 = (1u64 << 32) as f64;
+
+/// One sample of the shear stage.
+#[derive(Clone)]
+struct Sample {
+    strain: f64,
+    mu: f64,
+    phi: f64,
+    gap: f64,
+    u_over_h: f64,
+    profile: [f64; PROFILE_BINS],
+    profile_n: [u32; PROFILE_BINS],
+    hist: Option<Box<[u64; HIST_BINS + 2]>>,
+    mu_p_sum: u128,
+    mu_p_n: u64,
+}
+
+/// Shears a copy of `packing` at the requested inertial number until a steady state is found
+/// or the strain budget is spent.
+///
+/// I is controlled by U = γ̇ h with γ̇ = I √(P/ρ_g)/d and h the measured gap between the
+/// mean centres of the rough layers, updated at every sample (every 0.02 strain); the reported
+/// I is measured from the velocity profile.
+pub fn shear(cfg: &ShearConfig, packing: &Packing) -> Result<ShearMeasurement, DemError> {
+    validate_shear(cfg)?;
+    if packing.key != packing_key(cfg) {
+        return Err(DemError::InvalidSetup(format!(
+            "packing was compacted for (P, d, cell x, cell y, height, polydispersity; seed) = {:?}, not {:?}",
+            packing.key,
+            packing_key(cfg)
+        )));
+    }
+    let p_star = |pp: f64| cfg.pressure_pa / pp;
+    match cfg.friction {
+        FrictionModel::Constant(m) => run_shear(cfg, packing, ConstantFriction::new(m)?),
+        FrictionModel::Coated {
+            law,
+            p_over_pstar,
+            b_tilde,
+        } => {
+            let f = CoatedFriction::new(
+                law,
+                b_tilde,
+                cfg.diameter_m,
+                cfg.density,
+                p_star(p_over_pstar),
+            )?;
+            run_shear(cfg, packing, f)
+        }
+    }
+}
+
+fn run_shear<F: ContactFriction>(
+    cfg: &ShearConfig,
+    packing: &Packing,
+    friction: F,
+) -> Result<ShearMeasurement, DemError> {
+    let d = cfg.diameter_m;
+    let rho = cfg.density;
+    let pres = cfg.pressure_pa;
+    let [lx, ly] = packing.box_xy;
+    let area = lx * ly;
+    let v_p = (pres / rho).sqrt();
+    let gamma_dot = cfg.inertial_number * v_p / d;
+    let dt = packing.dt;
+    let (zb0, zt0) = rough_planes(
+        &packing.particles,
+        &packing.bottom_rough,
+        &packing.top_rough,
+    );
+    let mut h = zt0 - zb0;
+    let mut u = gamma_dot * h;
+    let mut parts = packing.particles.clone();
+    for q in parts.iter_mut() {
+        match q.kind {
+            Kind::Mobile => {
+                q.vel = [u * ((q.pos[2] - zb0) / h).clamp(0.0, 1.0), 0.0, 0.0];
+                q.omega = [0.0, -0.5 * gamma_dot, 0.0];
+            }
+            Kind::Rigid => q.vel = [u, 0.0, 0.0],
+            Kind::Frozen => {}
+        }
+    }
+    let ecfg = EngineConfig {
+        box_x: lx,
+        box_y: ly,
+        dt,
+        skin: cfg.skin_d * d,
+        material: cfg.material,
+        pull_off: cfg.cohesion.map(|c| c.pull_off_n),
+        threads: cfg.threads,
+        gravity: [0.0; 3],
+        max_overlap: 0.05,
+        drag: 0.0,
+    };
+    let rigid = RigidBody {
+        mass: packing.wall_mass,
+        velocity: [u, 0.0, 0.0],
+        free: [false, false, true],
+        external_force: [0.0, 0.0, -pres * area],
+        max_speed: None,
+    };
+    let mut eng = Engine::new(ecfg, friction, parts, Some(rigid))?;
+    let rad: Vec<f64> = packing.particles.iter().map(|q| q.radius).collect();
+    let sample_strain = 0.02;
+    let steps_per_sample = ((sample_strain / (gamma_dot * dt)).round() as u64).max(1);
+    let mut pos = Vec::new();
+    let mut vel = Vec::new();
+    let mut samples: Vec<Sample> = Vec::new();
+    let mut strain = 0.0;
+    let mut steady = false;
+    let mut next_check = cfg.min_strain + cfg.window_strain;
+    let x_scale = d * d * (rho * pres).sqrt();
+    let mut n_sample = 0u64;
+    let top_ids = packing.top_rough.clone();
+    let bot_ids = packing.bottom_rough.clone();
+    while strain < cfg.strain_budget {
+        let mut mu_acc = 0.0;
+        for _ in 0..steps_per_sample {
+            eng.step()?;
+            strain += u / h * dt;
+            let fb = eng.frozen_contact_force()[0];
+            let ft = eng.rigid_contact_force()[0];
+            mu_acc += (fb - ft) / (2.0 * pres * area);
+        }
+        n_sample += 1;
+        eng.snapshot(&mut pos, &mut vel);
+        let mean_z = |r: &std::ops::Range<u32>| {
+            r.clone().map(|i| pos[i as usize][2]).sum::<f64>() / (r.end - r.start) as f64
+        };
+        let (zb, zt) = (mean_z(&bot_ids), mean_z(&top_ids));
+        let gap = zt - zb;
+        let phi = slab_pos_phi(
+            &pos,
+            &rad,
+            &packing.flowing,
+            zb + 2.0 * d,
+            zt - 2.0 * d,
+            area,
+        );
+        let mut profile = [0.0; PROFILE_BINS];
+        let mut profile_n = [0u32; PROFILE_BINS];
+        for i in packing.flowing.clone() {
+            let s = (pos[i as usize][2] - zb) / gap;
+            if (0.0..1.0).contains(&s) {
+                let b = ((s * PROFILE_BINS as f64) as usize).min(PROFILE_BINS - 1);
+                profile[b] += vel[i as usize][0] / u;
+                profile_n[b] += 1;
+            }
+        }
+        let mut hist = None;
+        let (mut mu_p_sum, mut mu_p_n) = (0u128, 0u64);
+        if n_sample % 5 == 0 {
+            let mut hb = Box::new([0u64; HIST_BINS + 2]);
+            eng.for_each_contact(|c| {
+                if c.kinds[0] != Kind::Mobile || c.kinds[1] != Kind::Mobile {
+                    return;
+                }
+                mu_p_sum += (c.mu_p * MU_FIXED).round() as u128;
+                mu_p_n += 1;
+                let x = c.sliding_speed * x_scale / c.normal_force;
+                let k = if x > 0.0 {
+                    let lb = (x.log10() - HIST_DECADES_LO as f64) * HIST_BINS_PER_DECADE as f64;
+                    if lb < 0.0 {
+                        0
+                    } else {
+                        ((lb as usize) + 1).min(HIST_BINS + 1)
+                    }
+                } else {
+                    0
+                };
+                hb[k] += 1;
+            });
+            hist = Some(hb);
+        }
+        samples.push(Sample {
+            strain,
+            mu: mu_acc / steps_per_sample as f64,
+            phi,
+            gap,
+            u_over_h: u / gap,
+            profile,
+            profile_n,
+            hist,
+            mu_p_sum,
+            mu_p_n,
+        });
+        // Keep γ̇ = U/h at its target on the measured gap.
+        h = gap;
+        u = gamma_dot * h;
+        if let Some(rb) = eng.rigid_mut() {
+            rb.velocity[0] = u;
+        }
+        if strain >= next_check {
+            next_check += 0.5;
+            let w = window(&samples, strain - cfg.window_strain);
+            let mus: Vec<f64> = w.iter().map(|s| s.mu).collect();
+            let phis: Vec<f64> = w.iter().map(|s| s.phi).collect();
+            if halves_agree(&mus, 0.0) && halves_agree(&phis, 1e-4) {
+                steady = true;
+                break;
+            }
+        }
+    }
+    let w = window(&samples, strain - cfg.window_strain);
+    let mus: Vec<f64> = w.iter().map(|s| s.mu).collect();
+    let phis: Vec<f64> = w.iter().map(|s| s.phi).collect();
+    let (mu, mu_stderr) = block_stats(&mus, 10);
+    let (phi, phi_stderr) = block_stats(&phis, 10);
+    // Velocity profile over the window, normalised by U; linear fit away from the walls (bins
+    // whose centre is more than 1 d from a rough-layer plane).
+    let gap_mean = w.iter().map(|s| s.gap).sum::<f64>() / w.len().max(1) as f64;
+    let uh_mean = w.iter().map(|s| s.u_over_h).sum::<f64>() / w.len().max(1) as f64;
+    let mut xs = Vec::new();
+    let mut ys = Vec::new();
+    for b in 0..PROFILE_BINS {
+        let s = (b as f64 + 0.5) / PROFILE_BINS as f64;
+        let (sum, n): (f64, u32) = w.iter().fold((0.0, 0), |(a, n), smp| {
+            (a + smp.profile[b], n + smp.profile_n[b])
+        });
+        if n > 0 && s * gap_mean > d && (1.0 - s) * gap_mean > d {
+            xs.push(s);
+            ys.push(sum / n as f64);
+        }
+    }
+    let (slope, r2) = linear_fit(&xs, &ys);
+    let i_measured = slope * uh_mean * d / v_p;
+    let (mut mp_sum, mut mp_n) = (0u128, 0u64);
+    let mut hist = [0u64; HIST_BINS + 2];
+    for s in w.iter() {
+        mp_sum += s.mu_p_sum;
+        mp_n += s.mu_p_n;
+        if let Some(hb) = &s.hist {
+            for k in 0..HIST_BINS + 2 {
+                hist[k] += hb[k];
+            }
+        }
+    }
+    let mu_p_mean = if mp_n > 0 {
+        mp_sum as f64 / MU_FIXED / mp_n as f64
+    } else {
+        f64::NAN
+    };
+    let contact_fit = fit_s2(&hist);
+    let steps = eng.step_count();
+    Ok(ShearMeasurement {
+        mu,
+        mu_stderr,
+        phi,
+        phi_stderr,
+        i_measured,
+        profile_r2: r2,
+        mu_p_mean,
+        strain,
+        steps,
+        n_particles: packing.particles.len(),
+        n_flowing: packing.n_flowing,
+        steady,
+        contact_fit,
+        dt,
+        gap_m: gap_mean,
+        flowing_particle_steps: steps * packing.n_flowing as u64,
+    })
+}
+
+fn window(samples: &[Sample], from_strain: f64) -> &[Sample] {
+    let k = samples.partition_point(|s| s.strain < from_strain);
+    &samples[k..]
+}
+
+/// Least-squares line y = a + b x: returns (b, R²).
+fn linear_fit(x: &[f64], y: &[f64]) -> (f64, f64) {
+    let n = x.len() as f64;
+    if x.len() < 3 {
+        return (f64::NAN, f64::NAN);
+    }
+    let mx = x.iter().sum::<f64>() / n;
+    let my = y.iter().sum::<f64>() / n;
+    let sxx: f64 = x.iter().map(|a| (a - mx) * (a - mx)).sum();
+    let sxy: f64 = x.iter().zip(y).map(|(a, b)| (a - mx) * (b - my)).sum();
+    let syy: f64 = y.iter().map(|b| (b - my) * (b - my)).sum();
+    let b = sxy / sxx;
+    let r2 = if syy > 0.0 {
+        sxy * sxy / (sxx * syy)
+    } else {
+        1.0
+    };
+    (b, r2)
+}
+
+/// The density of eq. (S2): α/x_m · (x/x_m) / (1 + (x/x_m)^β).
+pub fn s2_density(x: f64, alpha: f64, beta: f64, x_max: f64) -> f64 {
+    let u = x / x_max;
+    alpha / x_max * u / (1.0 + u.powf(beta))
+}
+
+/// Fits eq. (S2) to a log-binned histogram (bin 0 = underflow, last = overflow) by least
+/// squares on ln(density) over bins with at least 20 counts (Nelder–Mead on ln α, ln β, ln x_m).
+fn fit_s2(hist: &[u64; HIST_BINS + 2]) -> Option<ContactFit> {
+    let total: u64 = hist.iter().sum();
+    if total < 1000 {
+        return None;
+    }
+    let mut pts = Vec::new();
+    for k in 1..=HIST_BINS {
+        if hist[k] < 20 {
+            continue;
+        }
+        let lo = 10f64.powf(HIST_DECADES_LO as f64 + (k - 1) as f64 / HIST_BINS_PER_DECADE as f64);
+        let hi = lo * 10f64.powf(1.0 / HIST_BINS_PER_DECADE as f64);
+        let dens = hist[k] as f64 / (total as f64 * (hi - lo));
+        pts.push(((lo * hi).sqrt(), dens.ln()));
+    }
+    if pts.len() < 5 {
+        return None;
+    }
+    // Start: x_m at the maximum of x·P(x) (the log-binned count).
+    let (xm0, _) =
+        pts.iter()
+            .map(|&(x, ld)| (x, ld + x.ln()))
+            .fold(
+                (1.0, f64::NEG_INFINITY),
+                |a, b| if b.1 > a.1 { b } else { a },
+            );
+    let cost = |q: &[f64; 3]| -> f64 {
+        let (a, b, xm) = (q[0].exp(), q[1].exp(), q[2].exp());
+        if !(1.0..=10.0).contains(&b) {
+            return 1e30;
+        }
+        pts.iter()
+            .map(|&(x, ld)| (s2_density(x, a, b, xm).ln() - ld).powi(2))
+            .sum()
+    };
+    let q = nelder_mead(cost, [0.55f64.ln(), 2.65f64.ln(), xm0.ln()], 0.3, 2000);
+    let fit = ContactFit {
+        alpha: q[0].exp(),
+        beta: q[1].exp(),
+        peak: q[2].exp(),
+    };
+    if fit.alpha.is_finite() && fit.beta.is_finite() && fit.peak.is_finite() {
+        Some(fit)
+    } else {
+        None
+    }
+}
+
+fn nelder_mead(f: impl Fn(&[f64; 3]) -> f64, x0: [f64; 3], step: f64, iters: usize) -> [f64; 3] {
+    let mut simplex: Vec<([f64; 3], f64)> = vec![(x0, f(&x0))];
+    for i in 0..3 {
+        let mut x = x0;
+        x[i] += step;
+        simplex.push((x, f(&x)));
+    }
+    for _ in 0..iters {
+        simplex.sort_by(|a, b| a.1.total_cmp(&b.1));
+        if (simplex[3].1 - simplex[0].1).abs() < 1e-12 * (1.0 + simplex[0].1.abs()) {
+            break;
+        }
+        let mut c = [0.0; 3];
+        for s in &simplex[..3] {
+            for k in 0..3 {
+                c[k] += s.0[k] / 3.0;
+            }
+        }
+        let lerp = |t: f64| -> [f64; 3] {
+            let w = simplex[3].0;
+            [
+                c[0] + t * (w[0] - c[0]),
+                c[1] + t * (w[1] - c[1]),
+                c[2] + t * (w[2] - c[2]),
+            ]
+        };
+        let xr = lerp(-1.0);
+        let fr = f(&xr);
+        if fr < simplex[0].1 {
+            let xe = lerp(-2.0);
+            let fe = f(&xe);
+            simplex[3] = if fe < fr { (xe, fe) } else { (xr, fr) };
+        } else if fr < simplex[2].1 {
+            simplex[3] = (xr, fr);
+        } else {
+            let xc = lerp(0.5);
+            let fc = f(&xc);
+            if fc < simplex[3].1 {
+                simplex[3] = (xc, fc);
+            } else {
+                let best = simplex[0].0;
+                for s in simplex.iter_mut().skip(1) {
+                    for k in 0..3 {
+                        s.0[k] = best[k] + 0.5 * (s.0[k] - best[k]);
+                    }
+                    s.1 = f(&s.0);
+                }
+            }
+        }
+    }
+    simplex.sort_by(|a, b| a.1.total_cmp(&b.1));
+    simplex[0].0
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn slab_volume_of_a_whole_sphere() {
+        let v = sphere_slab_volume(0.0, 1.0, -2.0, 2.0);
+        assert!((v - 4.0 / 3.0 * std::f64::consts::PI).abs() < 1e-12);
+        let half = sphere_slab_volume(0.0, 1.0, 0.0, 5.0);
+        assert!((half - 2.0 / 3.0 * std::f64::consts::PI).abs() < 1e-12);
+    }
+
+    #[test]
+    fn s2_fit_recovers_parameters() {
+        // Synthetic histogram drawn from eq. (S2) itself (expected counts, no noise).
+        let (a, b, xm) = (0.55, 2.65, 0.0133);
+        let total = 1e7;
+        let mut hist = [0u64; HIST_BINS + 2];
+        for k in 1..=HIST_BINS {
+            let lo =
+                10f64.powf(HIST_DECADES_LO as f64 + (k - 1) as f64 / HIST_BINS_PER_DECADE as f64);
+            let hi = lo * 10f64.powf(1.0 / HIST_BINS_PER_DECADE as f64);
+            let x = (lo * hi).sqrt();
+            hist[k] = (total * s2_density(x, a, b, xm) * (hi - lo)).round() as u64;
+        }
+        let used: u64 = hist.iter().sum();
+        hist[0] += (total as u64).saturating_sub(used);
+        let fit = fit_s2(&hist).unwrap();
+        assert!((fit.alpha - a).abs() < 0.02 * a, "{fit:?}");
+        assert!((fit.beta - b).abs() < 0.02 * b, "{fit:?}");
+        assert!((fit.peak - xm).abs() < 0.02 * xm, "{fit:?}");
+    }
+
+    #[test]
+    fn block_stats_of_constant_series() {
+        let (m, s) = block_stats(&[2.0; 100], 10);
+        assert_eq!((m, s), (2.0, 0.0));
+        assert!(halves_agree(&[1.0; 40], 0.0));
+        let ramp: Vec<f64> = (0..40).map(|i| i as f64).collect();
+        assert!(!halves_agree(&ramp, 0.0));
+    }
+}

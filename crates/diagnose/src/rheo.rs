@@ -1,0 +1,182 @@
+//! The flow-curve [`Problem`]: recordings + candidate family + mechanism library.
+
+use crate::diagnose::{Candidate, Problem};
+use crate::error::Result;
+use crate::lm::ParamSpec;
+use crate::locate::{mismatch_table, MismatchRow, Variable};
+use crate::models::{base_specs, BaseKind, Mechanism, RheoFamily, COHESION_D_REF};
+use crate::recordings::RheoPoint;
+
+/// Flow curves against the mean-field family.
+pub struct RheoProblem {
+    pub family: RheoFamily,
+    pub points: Vec<RheoPoint>,
+    /// The library, in candidate order.
+    pub mechanisms: Vec<Mechanism>,
+}
+
+impl RheoProblem {
+    pub fn new(kind: BaseKind, delta_l: f64, points: Vec<RheoPoint>) -> Result<RheoProblem> {
+        Ok(RheoProblem {
+            family: RheoFamily::new(kind, delta_l)?,
+            points,
+            mechanisms: Mechanism::ALL.to_vec(),
+        })
+    }
+
+    /// The variables the residuals are tested along, given a fit `theta` (for P/P*).
+    pub fn variables(&self, theta: &[f64], mech: Option<usize>) -> Result<Vec<Variable>> {
+        let preds = self.family.predict_all(theta, mech.map(|m| self.mechanisms[m]), &self.points)?;
+        let b_scale = 10f64.powf(theta[1]) * 1e-9;
+        let pts = &self.points;
+        let col = |f: &dyn Fn(&RheoPoint) -> f64| pts.iter().map(f).collect::<Vec<f64>>();
+        let mut v = vec![
+            Variable { name: "P_Pa".into(), values: col(&|p| p.p), log: false },
+            Variable { name: "I".into(), values: col(&|p| p.i), log: true },
+            Variable { name: "b_nm".into(), values: col(&|p| p.b * 1e9), log: false },
+            Variable { name: "d_mm".into(), values: col(&|p| p.d * 1e3), log: false },
+            Variable {
+                name: "P_over_Pstar".into(),
+                values: preds.iter().map(|q| if q.p_over_pstar.is_finite() { q.p_over_pstar } else { f64::NAN }).collect(),
+                log: true,
+            },
+            Variable { name: "b_tilde".into(), values: col(&|p| p.b / b_scale), log: false },
+            Variable {
+                // Cohesion number for a reference adhesion of 1 mN at d = 1 mm (only its ordering matters).
+                name: "cohesion_number".into(),
+                values: col(&|p| 1e-3 * (p.d / COHESION_D_REF) * (1.0 - (-p.b / b_scale).exp()) / (p.p * p.d * p.d)),
+                log: true,
+            },
+        ];
+        if pts.iter().all(|p| p.h.is_some()) {
+            v.push(Variable { name: "h_over_d".into(), values: col(&|p| p.h.unwrap_or(0.0) / p.d), log: false });
+        }
+        Ok(v)
+    }
+
+    pub fn locate(&self, theta: &[f64], mech: Option<usize>, residuals: &[f64]) -> Result<Vec<MismatchRow>> {
+        let vars = self.variables(theta, mech)?;
+        let tiebreak: Vec<f64> = self.points.iter().map(|p| p.i).collect();
+        Ok(mismatch_table(&vars, self.observables(), residuals, &tiebreak))
+    }
+
+    fn levels(&self, f: impl Fn(&RheoPoint) -> f64) -> Vec<f64> {
+        let mut v: Vec<f64> = self.points.iter().map(f).collect();
+        v.sort_by(|a, b| a.total_cmp(b));
+        v.dedup();
+        v
+    }
+}
+
+impl Problem for RheoProblem {
+    fn kind(&self) -> &'static str {
+        "rheology"
+    }
+
+    fn model_label(&self) -> String {
+        format!("{} (Delta_L = {} fixed)", self.family.kind.name(), self.family.delta_l)
+    }
+
+    fn n_points(&self) -> usize {
+        self.points.len()
+    }
+
+    fn observables(&self) -> &'static [&'static str] {
+        &["mu", "phi"]
+    }
+
+    fn base_specs(&self) -> Vec<ParamSpec> {
+        base_specs()
+    }
+
+    fn base_starts(&self, idx: &[usize]) -> Vec<Vec<f64>> {
+        let pts: Vec<&RheoPoint> = idx.iter().map(|k| &self.points[*k]).collect();
+        let dry: Vec<&&RheoPoint> = pts.iter().filter(|p| p.b == 0.0).collect();
+        let min_mu = |v: &[&&RheoPoint]| v.iter().map(|p| p.mu).fold(f64::INFINITY, f64::min);
+        let max_phi = |v: &[&&RheoPoint]| v.iter().map(|p| p.phi).fold(f64::NEG_INFINITY, f64::max);
+        let all: Vec<&&RheoPoint> = pts.iter().collect();
+        let mu_dry = if dry.is_empty() { 0.38 } else { min_mu(&dry).clamp(0.06, 0.79) };
+        let phi_dry = if dry.is_empty() { 0.58 } else { max_phi(&dry).clamp(0.41, 0.74) };
+        let mu0 = (min_mu(&all) - 0.03).clamp(0.0, mu_dry);
+        let phi0 = (max_phi(&all) + 0.01).clamp(phi_dry, 0.74);
+        let mut out = Vec::new();
+        for kl in 0..17 {
+            for lb in [1.3, 1.8, 2.2, 2.6] {
+                out.push(vec![-11.0 + 0.5 * kl as f64, lb, mu0, mu_dry, 0.3, 0.3f64.ln(), phi0, phi_dry, -0.1]);
+            }
+        }
+        out
+    }
+
+    fn candidates(&self) -> Vec<Candidate> {
+        self.mechanisms
+            .iter()
+            .map(|&m| {
+                let info = m.info();
+                let s = info.spec.scale;
+                Candidate {
+                    name: info.name.into(),
+                    spec: info.spec.clone(),
+                    one_sided: true,
+                    reported: info.reported.into(),
+                    unit: info.unit.into(),
+                    plausible: info.plausible,
+                    physics: info.physics.into(),
+                    reveal: info.reveal.into(),
+                    starts: vec![0.1 * s, s, 5.0 * s],
+                    to_reported: match m {
+                        Mechanism::ContactDistribution => |x| Mechanism::ContactDistribution.to_reported(x),
+                        Mechanism::Cohesion => |x| Mechanism::Cohesion.to_reported(x),
+                        Mechanism::CoatingHeterogeneity => |x| Mechanism::CoatingHeterogeneity.to_reported(x),
+                        Mechanism::WallSlip => |x| Mechanism::WallSlip.to_reported(x),
+                        Mechanism::ParticleStiffness => |x| Mechanism::ParticleStiffness.to_reported(x),
+                    },
+                    not_applicable: m.applicable(&self.points, self.family.kind).err(),
+                }
+            })
+            .collect()
+    }
+
+    fn residuals(&self, theta: &[f64], mech: Option<usize>, idx: &[usize]) -> Result<Vec<f64>> {
+        self.family.residuals(theta, mech.map(|m| self.mechanisms[m]), &self.points, idx)
+    }
+
+    fn folds(&self) -> Vec<(String, Vec<usize>)> {
+        let mut folds = Vec::new();
+        type Getter = fn(&RheoPoint) -> f64;
+        let vars: [(&str, Getter, f64); 3] = [("P_Pa", |p| p.p, 1.0), ("b_nm", |p| p.b, 1e9), ("d_mm", |p| p.d, 1e3)];
+        for (name, get, unit) in vars {
+            let lv = self.levels(get);
+            // A variable with two levels is not held out: one level alone cannot constrain the
+            // dependence on it (e.g. the d⁴ of P*), so the held-out error would measure nothing.
+            if lv.len() < 3 {
+                continue;
+            }
+            for l in lv {
+                let held: Vec<usize> = (0..self.points.len()).filter(|k| get(&self.points[*k]) == l).collect();
+                folds.push((format!("{name} = {}", l * unit), held));
+            }
+        }
+        if folds.len() < 3 {
+            // Too few levels: hold out whole curves instead.
+            let mut keys: Vec<_> = self.points.iter().map(crate::recordings::curve_key).collect();
+            keys.sort();
+            keys.dedup();
+            folds = keys
+                .iter()
+                .map(|key| {
+                    let held = (0..self.points.len()).filter(|k| crate::recordings::curve_key(&self.points[*k]) == *key).collect();
+                    (format!("curve {}", key.3), held)
+                })
+                .collect();
+        }
+        folds
+    }
+}
+
+/// Runs the whole loop on flow curves.
+pub fn diagnose_rheology(points: Vec<RheoPoint>, kind: BaseKind, delta_l: f64, profile: bool) -> Result<(RheoProblem, crate::diagnose::Diagnosis)> {
+    let pb = RheoProblem::new(kind, delta_l, points)?;
+    let d = crate::diagnose::run(&pb, &|t, m, r| pb.locate(t, m, r), profile)?;
+    Ok((pb, d))
+}
