@@ -159,7 +159,8 @@ pub struct ShearMeasurement {
     pub mu: f64,
     /// Standard error of μ by block averaging.
     pub mu_stderr: f64,
-    /// Volume fraction in the central slab (2d from each rough layer).
+    /// Volume fraction in the central slab (2d from each rough-layer plane; a third of the gap
+    /// in thinner layers).
     pub phi: f64,
     /// Standard error of φ.
     pub phi_stderr: f64,
@@ -524,7 +525,8 @@ pub fn compact(cfg: &ShearConfig) -> Result<Packing, DemError> {
         }
     }
     let (zb, zt) = rough_planes(&particles, &bottom_rough, &top_rough);
-    let phi = slab_phi(&particles, &flowing, zb + 2.0 * d, zt - 2.0 * d, area);
+    let m = slab_margin(zt - zb, d);
+    let phi = slab_phi(&particles, &flowing, zb + m, zt - m, area);
     Ok(Packing {
         particles,
         n_flowing: n_flow,
@@ -539,6 +541,12 @@ pub fn compact(cfg: &ShearConfig) -> Result<Packing, DemError> {
         steps,
         key: packing_key(cfg),
     })
+}
+
+/// Distance from each rough-layer plane excluded from the φ slab: 2 d, or a third of the gap
+/// in layers thinner than 6 d.
+fn slab_margin(gap: f64, d: f64) -> f64 {
+    (2.0 * d).min(gap / 3.0)
 }
 
 fn rough_planes(

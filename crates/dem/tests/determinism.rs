@@ -35,7 +35,7 @@ fn shear_cell_is_bitwise_identical_for_1_2_3_threads() {
     for m in &results[1..] {
         assert_eq!(m.mu.to_bits(), results[0].mu.to_bits());
         assert_eq!(m.phi.to_bits(), results[0].phi.to_bits());
-        assert_eq!(m, &results[0]);
+        assert!(m == &results[0], "{m:?} vs {:?}", results[0]);
     }
 }
 

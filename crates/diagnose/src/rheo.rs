@@ -180,3 +180,92 @@ pub fn diagnose_rheology(points: Vec<RheoPoint>, kind: BaseKind, delta_l: f64, p
     let d = crate::diagnose::run(&pb, &|t, m, r| pb.locate(t, m, r), profile)?;
     Ok((pb, d))
 }
+
+impl RheoProblem {
+    /// Residual map and data-with-fits figures.
+    pub fn figures(&self, d: &crate::diagnose::Diagnosis) -> Result<Vec<crate::report::Figure>> {
+        use crate::report::{Figure, Panel, Series, Style};
+        let all: Vec<usize> = (0..self.points.len()).collect();
+        let r = self.residuals(&d.theta_before, None, &all)?;
+        let vars = self.variables(&d.theta_before, None)?;
+        let mut panels = Vec::new();
+        for (o, obs) in ["mu", "phi"].iter().enumerate() {
+            for v in &vars {
+                let xy = v.values.iter().enumerate().map(|(k, x)| (*x, r[2 * k + o])).collect();
+                panels.push(Panel {
+                    title: format!("{obs} residual vs {}", v.name),
+                    x_label: v.name.clone(),
+                    y_label: format!("({obs} - model)/sigma"),
+                    log_x: v.log,
+                    series: vec![Series { label: String::new(), color: o, style: Style::Points, xy }],
+                });
+            }
+        }
+        let mut figs = vec![Figure {
+            file: "residual_map.svg".into(),
+            caption: "Error-normalised residuals of the base fit along each variable (mu: blue, phi: orange). Structure (trends, runs) marks where the model fails.".into(),
+            columns: 4,
+            panels,
+        }];
+        // Data with the base (dashed) and improved (solid) fits, one panel per (d, b).
+        let mut db: Vec<(f64, f64)> = self.points.iter().map(|p| (p.d, p.b)).collect();
+        db.sort_by(|a, b| a.0.total_cmp(&b.0).then(a.1.total_cmp(&b.1)));
+        db.dedup();
+        let mut pressures: Vec<f64> = self.points.iter().map(|p| p.p).collect();
+        pressures.sort_by(|a, b| a.total_cmp(b));
+        pressures.dedup();
+        let mech_after = d.accepted_index.map(|m| self.mechanisms[m]);
+        for (o, obs) in ["mu", "phi"].iter().enumerate() {
+            let mut panels = Vec::new();
+            for &(dd, bb) in &db {
+                let mut series = Vec::new();
+                for (pi, &p) in pressures.iter().enumerate() {
+                    let pts: Vec<&RheoPoint> = self.points.iter().filter(|q| q.d == dd && q.b == bb && q.p == p).collect();
+                    if pts.is_empty() {
+                        continue;
+                    }
+                    series.push(Series {
+                        label: format!("P = {p} Pa"),
+                        color: pi,
+                        style: Style::Points,
+                        xy: pts.iter().map(|q| (q.i, if o == 0 { q.mu } else { q.phi })).collect(),
+                    });
+                    let (lo, hi) = pts.iter().fold((f64::MAX, f64::MIN), |a, q| (a.0.min(q.i), a.1.max(q.i)));
+                    let grid: Vec<RheoPoint> = (0..40)
+                        .map(|k| {
+                            let mut g = pts[0].clone();
+                            g.i = lo * (hi / lo).powf(k as f64 / 39.0);
+                            g
+                        })
+                        .collect();
+                    for (theta, mech, style) in [(&d.theta_before, None, Style::Dashed), (&d.theta_after, mech_after, Style::Line)] {
+                        if style == Style::Line && mech.is_none() {
+                            continue;
+                        }
+                        let pr = self.family.predict_all(theta, mech, &grid)?;
+                        series.push(Series {
+                            label: String::new(),
+                            color: pi,
+                            style,
+                            xy: grid.iter().zip(&pr).map(|(g, q)| (g.i, if o == 0 { q.mu } else { q.phi })).collect(),
+                        });
+                    }
+                }
+                panels.push(Panel {
+                    title: format!("d = {} mm, b = {} nm", dd * 1e3, (bb * 1e9).round()),
+                    x_label: "I".into(),
+                    y_label: obs.to_string(),
+                    log_x: true,
+                    series,
+                });
+            }
+            figs.push(Figure {
+                file: format!("fit_{obs}.svg"),
+                caption: format!("{obs}(I): data (points), base fit (dashed) and improved fit with the accepted mechanism (solid, if any)."),
+                columns: 4,
+                panels,
+            });
+        }
+        Ok(figs)
+    }
+}

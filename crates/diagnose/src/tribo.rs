@@ -182,3 +182,51 @@ pub fn diagnose_tribology(points: Vec<TriboPoint>, profile: bool) -> Result<(Tri
     let d = crate::diagnose::run(&pb, &|t, m, r| pb.locate(t, m, r), profile)?;
     Ok((pb, d))
 }
+
+impl TriboProblem {
+    /// Residual map and data-with-fits figures.
+    pub fn figures(&self, d: &Diagnosis) -> Result<Vec<crate::report::Figure>> {
+        use crate::report::{Figure, Panel, Series, Style};
+        let all: Vec<usize> = (0..self.points.len()).collect();
+        let r = self.residuals(&d.theta_before, None, &all)?;
+        let x: Vec<f64> = self.points.iter().map(|p| p.v / p.f_n).collect();
+        let panels_res = vec![
+            Panel {
+                title: "mu_p residual vs F_n".into(),
+                x_label: "F_n (N)".into(),
+                y_label: "(mu_p - model)/sigma".into(),
+                log_x: true,
+                series: vec![Series { label: String::new(), color: 0, style: Style::Points, xy: self.points.iter().zip(&r).map(|(p, r)| (p.f_n, *r)).collect() }],
+            },
+            Panel {
+                title: "mu_p residual vs V/F_n".into(),
+                x_label: "V/F_n (m/s/N)".into(),
+                y_label: "(mu_p - model)/sigma".into(),
+                log_x: true,
+                series: vec![Series { label: String::new(), color: 1, style: Style::Points, xy: x.iter().zip(&r).map(|(a, b)| (*a, *b)).collect() }],
+            },
+        ];
+        let mut groups: Vec<(f64, f64)> = self.points.iter().map(|p| (p.d, p.b)).collect();
+        groups.sort_by(|a, b| a.0.total_cmp(&b.0).then(a.1.total_cmp(&b.1)));
+        groups.dedup();
+        let mut panels = Vec::new();
+        for &(dd, bb) in &groups {
+            let idx: Vec<usize> = (0..self.points.len()).filter(|k| self.points[*k].d == dd && self.points[*k].b == bb).collect();
+            let mut order = idx.clone();
+            order.sort_by(|a, b| x[*a].total_cmp(&x[*b]));
+            let mut series = vec![Series { label: "data".into(), color: 0, style: Style::Points, xy: idx.iter().map(|k| (x[*k], self.points[*k].mu_p)).collect() }];
+            for (theta, mech, style, color) in [(&d.theta_before, None, Style::Dashed, 3), (&d.theta_after, d.accepted_index, Style::Line, 2)] {
+                if style == Style::Line && mech.is_none() {
+                    continue;
+                }
+                let xy = order.iter().map(|k| self.predict(theta, mech, *k).map(|(m, _)| (x[*k], m))).collect::<Result<Vec<_>>>()?;
+                series.push(Series { label: String::new(), color, style, xy });
+            }
+            panels.push(Panel { title: format!("d = {} mm, b = {} nm", dd * 1e3, (bb * 1e9).round()), x_label: "V/F_n".into(), y_label: "mu_p".into(), log_x: true, series });
+        }
+        Ok(vec![
+            Figure { file: "residual_map.svg".into(), caption: "Error-normalised residuals of the base fit.".into(), columns: 2, panels: panels_res },
+            Figure { file: "fit_mu_p.svg".into(), caption: "mu_p against V/F_n: data, eq. (8) fit (dashed) and improved fit (solid, if a mechanism was accepted).".into(), columns: 4, panels },
+        ])
+    }
+}

@@ -249,7 +249,7 @@ fn axis(ctx: &Ctx, node: &MarkedYaml, name: &str) -> Result<Vec<f64>, GridError>
                 } else {
                     a + (b - a) * (k as f64) / ((n - 1) as f64)
                 };
-                let x = if *kind == "logspace" { 10f64.powf(e) } else { e };
+                let x = if *kind == "logspace" { pow10(e) } else { e };
                 let x = if x == 0.0 { 0.0 } else { x };
                 values.push((x, spec));
             }
@@ -279,6 +279,18 @@ fn axis(ctx: &Ctx, node: &MarkedYaml, name: &str) -> Result<Vec<f64>, GridError>
         out.push(x);
     }
     Ok(out)
+}
+
+/// 10^e, exact (the nearest double to the decimal literal `1eN`) for integer exponents, so
+/// that `{logspace: [-3, 0, 4]}` gives exactly 0.001, 0.01, 0.1, 1 and ids do not depend on the
+/// platform's `pow`.
+fn pow10(e: f64) -> f64 {
+    if e.fract() == 0.0 {
+        if let Ok(x) = format!("1e{}", e as i64).parse::<f64>() {
+            return x;
+        }
+    }
+    10f64.powf(e)
 }
 
 fn kind_short(node: &MarkedYaml) -> String {

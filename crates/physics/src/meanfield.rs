@@ -149,15 +149,19 @@ pub struct AveragedFriction {
     pub evaluations: usize,
 }
 
-/// Absolute truncation tolerance on ∫ (μ_p − μ_lub) 𝒫 d𝓛 for each of the two tails.
+/// Truncation tolerance: each of the two neglected tails of ∫ (μ_p − μ_lub) 𝒫 d𝓛 is bounded
+/// analytically by `TAIL_TOLERANCE × ∫𝒫 d𝓛`, i.e. costs at most this much in μ̄_p.
 pub const TAIL_TOLERANCE: f64 = 1e-11;
-/// Bound on the Gauss–Legendre discretisation error of μ̄_p over the truncated range, verified
-/// by the tests against an independent high-resolution trapezoid reference for ΔL in
-/// [0.05, 5], β in (2, 6], and P/P*, I over many decades.
-pub const QUADRATURE_ERROR_BOUND: f64 = 1e-10;
+/// Bound on the Gauss–Legendre discretisation error of μ̄_p over the truncated range. Not proven:
+/// the rule's predicted error is ~1e-15 (see `Plan::h`), and the tests check the total against
+/// an independent trapezoid reference (accurate to < 1e-13) for ΔL in [0.05, 5], β in [2.2, 6],
+/// ln(𝓛_max/𝓛*∞) in [−18, 9], b̃ in {0.3, 5}.
+pub const QUADRATURE_ERROR_BOUND: f64 = 1e-11;
 
 /// Gauss–Legendre nodes per panel.
 const GL_NODES: usize = 10;
+/// Panel width as a fraction of the half-width of the integrand's strip of analyticity.
+const PANEL_FRACTION: f64 = 0.75;
 
 /// Quadrature plan in w = ln(𝓛/𝓛_max): panel width and per-node factors that depend only on
 /// (β, ΔL), so an evaluation needs three `exp` per panel and none per node.
@@ -165,9 +169,10 @@ const GL_NODES: usize = 10;
 struct Plan {
     law: FrictionLaw,
     dist: ContactDistribution,
-    /// Panel width H = min(π/β, π ΔL/2): the distance from the real axis to the nearest poles of
-    /// 1/(1 + e^{βw}) and of the friction law in w, so each panel's Bernstein ellipse stays
-    /// clear of them.
+    /// Panel width H = 0.75 min(π/β, π ΔL/2). min(π/β, π ΔL/2) is the distance from the real axis
+    /// to the nearest poles of 1/(1 + e^{βw}) and of the friction law in w, so each panel's
+    /// Bernstein ellipse of parameter ρ ≈ 5.5 stays clear of them and the 10-point rule converges
+    /// like ρ^{−20} ≈ 1e-15.
     h: f64,
     /// Per node: weight (scaled to the panel), e^{2x}, e^{βx}, e^{2x/ΔL}, x the offset in [0, H].
     w: [f64; GL_NODES],
@@ -178,7 +183,8 @@ struct Plan {
 
 impl Plan {
     fn new(law: FrictionLaw, dist: ContactDistribution) -> Plan {
-        let h = (std::f64::consts::PI / dist.beta).min(std::f64::consts::FRAC_PI_2 * law.delta_l);
+        let strip = (std::f64::consts::PI / dist.beta).min(std::f64::consts::FRAC_PI_2 * law.delta_l);
+        let h = PANEL_FRACTION * strip;
         let (xs, ws) = gauss_legendre(GL_NODES);
         let mut p = Plan {
             law,
@@ -229,7 +235,8 @@ impl Plan {
         let c = span * one_m_r * one_m_r / (1.0 + r);
         let two_dl = 2.0 / law.delta_l;
         let k = beta - 2.0 + two_dl;
-        let tol = TAIL_TOLERANCE;
+        // Tolerance on the raw integral, scaled by the mass so each tail costs ≤ TAIL_TOLERANCE in μ̄_p.
+        let tol = TAIL_TOLERANCE * mass;
         // Lower tail: ∫_{-∞}^{w_a} D_max α e^{2w} dw = D_max α e^{2 w_a}/2.
         let w_a = 0.5 * (2.0 * tol / (d_max * alpha)).ln();
         let upper_tail = |w: f64| {

@@ -291,7 +291,9 @@ impl Coordinator {
             return;
         }
         let old = s.buffer_since.is_some_and(|t| t.elapsed() >= cfg.flush_interval);
-        if !(force || old || s.buffer.len() >= cfg.flush_rows) {
+        // The last results of a sweep are written at once rather than after the interval.
+        let complete = s.done_count + s.exhausted_count == s.total;
+        if !(force || old || complete || s.buffer.len() >= cfg.flush_rows) {
             return;
         }
         let rows = std::mem::take(&mut s.buffer);

@@ -1,10 +1,89 @@
-//! `sweep bench` (not yet implemented).
+//! `sweep bench`: benchmarks that print figures (one JSON line each).
 
 use std::process::ExitCode;
+use std::time::Instant;
 
+use anyhow::Context;
+use sweep_dem::shear::{compact, shear, FrictionModel, ShearConfig};
+
+/// Arguments of `sweep bench`.
 #[derive(clap::Args)]
-pub struct BenchArgs {}
+pub struct BenchArgs {
+    /// What to benchmark.
+    #[command(subcommand)]
+    pub target: BenchTarget,
+}
 
-pub fn run(_args: BenchArgs) -> anyhow::Result<ExitCode> {
-    anyhow::bail!("`sweep bench` is not implemented yet")
+/// Benchmark targets.
+#[derive(clap::Subcommand)]
+pub enum BenchTarget {
+    /// The DEM plane-shear cell: 20d x 20d x ~6d, ~2,800 flowing grains, d = 1 mm, P = 1000 Pa,
+    /// I = 0.1, constant mu_p = 0.5, timed after compaction.
+    Dem(DemBenchArgs),
+}
+
+/// Arguments of `sweep bench dem`.
+#[derive(clap::Args)]
+pub struct DemBenchArgs {
+    /// Worker threads (subdomains).
+    #[arg(long, default_value_t = 1)]
+    pub threads: usize,
+    /// Strain sheared in the timed part.
+    #[arg(long, default_value_t = 0.5)]
+    pub strain: f64,
+    /// Packing seed.
+    #[arg(long, default_value_t = 1)]
+    pub seed: u64,
+}
+
+pub fn run(args: BenchArgs) -> anyhow::Result<ExitCode> {
+    match args.target {
+        BenchTarget::Dem(a) => run_dem(a),
+    }
+}
+
+fn run_dem(a: DemBenchArgs) -> anyhow::Result<ExitCode> {
+    if !(a.strain.is_finite() && a.strain > 0.0) {
+        anyhow::bail!("--strain must be a positive number, got {}", a.strain);
+    }
+    let cfg = ShearConfig {
+        pressure_pa: 1000.0,
+        diameter_m: 1e-3,
+        cell_x_d: 20.0,
+        cell_y_d: 20.0,
+        height_d: 6.0,
+        inertial_number: 0.1,
+        friction: FrictionModel::Constant(0.5),
+        min_strain: 0.0,
+        window_strain: a.strain,
+        strain_budget: a.strain,
+        seed: a.seed,
+        threads: a.threads,
+        ..ShearConfig::default()
+    };
+    let t0 = Instant::now();
+    let packing = compact(&cfg).context("compacting the benchmark cell")?;
+    let t_compact = t0.elapsed().as_secs_f64();
+    let t1 = Instant::now();
+    let m = shear(&cfg, &packing).context("shearing the benchmark cell")?;
+    let t = t1.elapsed().as_secs_f64();
+    let line = serde_json::json!({
+        "bench": "dem",
+        "threads": a.threads,
+        "strain": m.strain,
+        "seconds": t,
+        "seconds_per_strain": t / m.strain,
+        "flowing_particle_steps_per_s": m.flowing_particle_steps as f64 / t,
+        "n_flowing": m.n_flowing,
+        "n_particles": m.n_particles,
+        "dt_s": m.dt,
+        "steps": m.steps,
+        "compaction_s": t_compact,
+        "compaction_steps": packing.steps,
+        "mu": m.mu,
+        "phi": m.phi,
+        "i_measured": m.i_measured,
+    });
+    println!("{line}");
+    Ok(ExitCode::SUCCESS)
 }

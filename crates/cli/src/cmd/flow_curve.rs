@@ -34,22 +34,22 @@ pub enum Format {
 #[derive(clap::Args)]
 pub struct FlowCurveArgs {
     /// Dimensionless pressure P/P* (> 0).
-    #[arg(long = "p-over-pstar")]
+    #[arg(long = "p-over-pstar", allow_negative_numbers = true)]
     pub p_over_pstar: f64,
     /// Dimensionless coating thickness b̃ = b/B (>= 0).
-    #[arg(long = "b-tilde")]
+    #[arg(long = "b-tilde", allow_negative_numbers = true)]
     pub b_tilde: f64,
     /// Width ΔL of the lubrication transition (> 0).
-    #[arg(long = "delta-l")]
+    #[arg(long = "delta-l", allow_negative_numbers = true)]
     pub delta_l: f64,
     /// Model.
     #[arg(long, value_enum, default_value = "meanfield")]
     pub model: Model,
     /// Smallest inertial number (> 0).
-    #[arg(long = "i-min", default_value_t = 1e-3)]
+    #[arg(long = "i-min", allow_negative_numbers = true, default_value_t = 1e-3)]
     pub i_min: f64,
     /// Largest inertial number (>= i-min).
-    #[arg(long = "i-max", default_value_t = 1.0)]
+    #[arg(long = "i-max", allow_negative_numbers = true, default_value_t = 1.0)]
     pub i_max: f64,
     /// Number of log-spaced points (>= 1).
     #[arg(long, default_value_t = 31)]
@@ -58,10 +58,10 @@ pub struct FlowCurveArgs {
     #[arg(long, value_enum, default_value = "csv")]
     pub format: Format,
     /// Dry friction μ_dry (model default 0.5, Section 6).
-    #[arg(long = "mu-dry", default_value_t = sweep_physics::defaults::MODEL_MU_DRY)]
+    #[arg(long = "mu-dry", allow_negative_numbers = true, default_value_t = sweep_physics::defaults::MODEL_MU_DRY)]
     pub mu_dry: f64,
     /// Thick-coating friction μ_lub∞ (model default 0.05, Section 6).
-    #[arg(long = "mu-lub-inf", default_value_t = sweep_physics::defaults::MODEL_MU_LUB_INF)]
+    #[arg(long = "mu-lub-inf", allow_negative_numbers = true, default_value_t = sweep_physics::defaults::MODEL_MU_LUB_INF)]
     pub mu_lub_inf: f64,
 }
 
@@ -75,11 +75,24 @@ pub fn i_values(i_min: f64, i_max: f64, n: usize) -> anyhow::Result<Vec<f64>> {
     }
     let (a, b) = (i_min.ln(), i_max.ln());
     Ok((0..n)
-        .map(|k| if k == n - 1 { i_max } else { (a + (b - a) * k as f64 / (n - 1) as f64).exp() })
+        .map(|k| match k {
+            0 => i_min,
+            k if k == n - 1 => i_max,
+            k => (a + (b - a) * k as f64 / (n - 1) as f64).exp(),
+        })
         .collect())
 }
 
 pub fn run(args: FlowCurveArgs) -> anyhow::Result<ExitCode> {
+    let stdout = std::io::stdout();
+    let mut out = std::io::BufWriter::new(stdout.lock());
+    render(&args, &mut out)?;
+    out.flush()?;
+    Ok(ExitCode::SUCCESS)
+}
+
+/// Evaluates the curve and writes it in the requested format.
+pub fn render(args: &FlowCurveArgs, out: &mut impl Write) -> anyhow::Result<()> {
     let law = FrictionLaw::new(args.mu_dry, args.mu_lub_inf, args.delta_l).context("friction law")?;
     let base = MeanField::new(law, Closure::paper_default());
     let is = i_values(args.i_min, args.i_max, args.n)?;
@@ -95,8 +108,6 @@ pub fn run(args: FlowCurveArgs) -> anyhow::Result<ExitCode> {
                 .collect::<Result<_, _>>()?
         }
     };
-    let stdout = std::io::stdout();
-    let mut out = std::io::BufWriter::new(stdout.lock());
     match args.format {
         Format::Csv => {
             writeln!(out, "I,mu,phi,mu_p_eff")?;
@@ -125,6 +136,82 @@ pub fn run(args: FlowCurveArgs) -> anyhow::Result<ExitCode> {
             writeln!(out, "{}", serde_json::to_string_pretty(&doc)?)?;
         }
     }
-    out.flush()?;
-    Ok(ExitCode::SUCCESS)
+    Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use clap::Parser;
+
+    #[derive(Parser)]
+    struct Wrap {
+        #[command(flatten)]
+        args: FlowCurveArgs,
+    }
+
+    fn parse(extra: &[&str]) -> FlowCurveArgs {
+        let mut argv = vec!["flow-curve"];
+        argv.extend_from_slice(extra);
+        Wrap::try_parse_from(argv).unwrap().args
+    }
+
+    fn csv(extra: &[&str]) -> anyhow::Result<String> {
+        let mut buf = Vec::new();
+        render(&parse(extra), &mut buf)?;
+        Ok(String::from_utf8(buf).unwrap())
+    }
+
+    #[test]
+    fn defaults_give_31_log_spaced_points_from_1e_3_to_1() {
+        let text = csv(&["--p-over-pstar", "1e-5", "--b-tilde", "5", "--delta-l", "0.9"]).unwrap();
+        let lines: Vec<&str> = text.lines().collect();
+        assert_eq!(lines[0], "I,mu,phi,mu_p_eff");
+        assert_eq!(lines.len(), 32);
+        let is: Vec<f64> = lines[1..].iter().map(|l| l.split(',').next().unwrap().parse().unwrap()).collect();
+        assert_eq!(is[0], 1e-3);
+        assert_eq!(is[30], 1.0);
+        for w in is.windows(2) {
+            assert!((w[1] / w[0] - 10f64.powf(0.1)).abs() < 1e-12);
+        }
+        // Each row is the library's value.
+        let m = MeanField::new(FrictionLaw::model(0.9).unwrap(), Closure::paper_default());
+        for line in &lines[1..] {
+            let v: Vec<f64> = line.split(',').map(|x| x.parse().unwrap()).collect();
+            let p = m.eval(v[0], 1e-5, 5.0).unwrap();
+            assert_eq!((v[1], v[2], v[3]), (p.mu, p.phi, p.mu_p_eff));
+        }
+    }
+
+    #[test]
+    fn options_and_json() {
+        let args = ["--p-over-pstar", "1e-3", "--b-tilde", "3.5", "--delta-l", "0.5", "--model", "meanfield_ext",
+            "--i-min", "0.01", "--i-max", "0.1", "--n", "3", "--format", "json", "--mu-dry", "0.4", "--mu-lub-inf", "0.02"];
+        let mut buf = Vec::new();
+        render(&parse(&args), &mut buf).unwrap();
+        let doc: serde_json::Value = serde_json::from_slice(&buf).unwrap();
+        assert_eq!(doc["model"], "meanfield_ext");
+        let pts = doc["points"].as_array().unwrap();
+        assert_eq!(pts.len(), 3);
+        assert_eq!(pts[0]["I"], 0.01);
+        let ext = ExtendedMeanField::new(
+            MeanField::new(FrictionLaw::new(0.4, 0.02, 0.5).unwrap(), Closure::paper_default()),
+            ContactDistribution::default(),
+        )
+        .unwrap();
+        let p = ext.eval(0.1, 1e-3, 3.5).unwrap();
+        assert_eq!(pts[2]["mu"].as_f64().unwrap(), p.mu);
+    }
+
+    #[test]
+    fn bad_input_is_an_error_naming_the_parameter() {
+        let err = csv(&["--p-over-pstar", "-1", "--b-tilde", "5", "--delta-l", "0.9"]).unwrap_err();
+        assert!(format!("{err:#}").contains("p_over_pstar"), "{err:#}");
+        let err = csv(&["--p-over-pstar", "1", "--b-tilde", "5", "--delta-l", "0"]).unwrap_err();
+        assert!(format!("{err:#}").contains("delta_l"), "{err:#}");
+        let err = csv(&["--p-over-pstar", "1", "--b-tilde", "5", "--delta-l", "1", "--mu-lub-inf", "0.6"]).unwrap_err();
+        assert!(format!("{err:#}").contains("mu_lub_inf"), "{err:#}");
+        assert!(csv(&["--p-over-pstar", "1", "--b-tilde", "5", "--delta-l", "1", "--i-min", "0"]).is_err());
+        assert!(csv(&["--p-over-pstar", "1", "--b-tilde", "5", "--delta-l", "1", "--n", "0"]).is_err());
+    }
 }
