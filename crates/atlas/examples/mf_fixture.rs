@@ -15,7 +15,9 @@ use std::path::Path;
 use std::process::ExitCode;
 
 use sweep_atlas::fixture::{self, PartRow};
-use sweep_physics::{Closure, ContactDistribution, ExtendedMeanField, FlowPoint, FrictionLaw, MeanField};
+use sweep_physics::{
+    Closure, ContactDistribution, ExtendedMeanField, FlowPoint, FrictionLaw, MeanField,
+};
 
 fn eval(model: &str, p: f64, b: f64, dl: f64, i: f64) -> Result<FlowPoint, String> {
     let law = FrictionLaw::new(0.5, 0.05, dl).map_err(|e| e.to_string())?;
@@ -25,17 +27,40 @@ fn eval(model: &str, p: f64, b: f64, dl: f64, i: f64) -> Result<FlowPoint, Strin
         "meanfield_ext" => ExtendedMeanField::new(base, ContactDistribution::default())
             .and_then(|m| m.eval(i, p, b))
             .map_err(|e| e.to_string()),
-        other => Err(format!("unknown model {other:?} (meanfield or meanfield_ext)")),
+        other => Err(format!(
+            "unknown model {other:?} (meanfield or meanfield_ext)"
+        )),
     }
 }
+
+/// (P/P*, b̃, ΔL) of each curve of a family.
+type Params = Vec<(f64, f64, f64)>;
 
 fn write(dir: &Path, model: &str) -> Result<(), String> {
     let is: Vec<f64> = (0..31).map(|k| 10f64.powf(-3.0 + 0.1 * k as f64)).collect();
     let fig = if model == "meanfield" { "fig5" } else { "fig8" };
-    let families: [(&str, Vec<(f64, f64, f64)>); 3] = [
-        ("pressure", [1e-7, 1e-6, 1e-5, 1e-4, 1e-3].iter().map(|&p| (p, 5.0, 0.9)).collect()),
-        ("coating", [0.5, 1.0, 2.0, 5.0, 10.0].iter().map(|&b| (1e-5, b, 0.9)).collect()),
-        ("width", [0.3, 0.6, 0.9, 1.5].iter().map(|&dl| (1e-5, 5.0, dl)).collect()),
+    let families: [(&str, Params); 3] = [
+        (
+            "pressure",
+            [1e-7, 1e-6, 1e-5, 1e-4, 1e-3]
+                .iter()
+                .map(|&p| (p, 5.0, 0.9))
+                .collect(),
+        ),
+        (
+            "coating",
+            [0.5, 1.0, 2.0, 5.0, 10.0]
+                .iter()
+                .map(|&b| (1e-5, b, 0.9))
+                .collect(),
+        ),
+        (
+            "width",
+            [0.3, 0.6, 0.9, 1.5]
+                .iter()
+                .map(|&dl| (1e-5, 5.0, dl))
+                .collect(),
+        ),
     ];
     for (fam, params) in families {
         let sweep = format!("{fig}-{fam}");
@@ -59,7 +84,10 @@ fn write(dir: &Path, model: &str) -> Result<(), String> {
 fn main() -> ExitCode {
     let args: Vec<String> = std::env::args().skip(1).collect();
     let result = match args.first().map(String::as_str) {
-        Some("write") if args.len() >= 2 => write(Path::new(&args[1]), args.get(2).map_or("meanfield", String::as_str)),
+        Some("write") if args.len() >= 2 => write(
+            Path::new(&args[1]),
+            args.get(2).map_or("meanfield", String::as_str),
+        ),
         Some("probe") if args.len() == 6 => {
             let nums: Result<Vec<f64>, _> = args[2..].iter().map(|s| s.parse::<f64>()).collect();
             match nums {

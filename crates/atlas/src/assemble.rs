@@ -139,7 +139,9 @@ pub fn assemble(rows: &RecordBatch) -> Result<Assembled, AtlasError> {
     let duplicates = n - winners.len();
     let mut kept_per_file: BTreeMap<String, usize> = BTreeMap::new();
     for &r in &winners {
-        *kept_per_file.entry(source.value(r as usize).to_string()).or_default() += 1;
+        *kept_per_file
+            .entry(source.value(r as usize).to_string())
+            .or_default() += 1;
     }
 
     // Order.
@@ -228,12 +230,18 @@ pub fn assemble(rows: &RecordBatch) -> Result<Assembled, AtlasError> {
     // Derived columns, repeated on every row of a curve.
     let per_row = |get: &dyn Fn(&Curve) -> Option<f64>| -> ArrayRef {
         Arc::new(Float64Array::from(
-            row_curve.iter().map(|&c| get(&curves[c])).collect::<Vec<_>>(),
+            row_curve
+                .iter()
+                .map(|&c| get(&curves[c]))
+                .collect::<Vec<_>>(),
         ))
     };
     let mut columns: Vec<ArrayRef> = sorted.columns().to_vec();
     columns.push(Arc::new(StringArray::from(
-        row_curve.iter().map(|&c| curves[c].id.as_str()).collect::<Vec<_>>(),
+        row_curve
+            .iter()
+            .map(|&c| curves[c].id.as_str())
+            .collect::<Vec<_>>(),
     )));
     columns.push(Arc::new(Int64Array::from(
         row_curve
@@ -242,7 +250,10 @@ pub fn assemble(rows: &RecordBatch) -> Result<Assembled, AtlasError> {
             .collect::<Vec<_>>(),
     )));
     columns.push(Arc::new(BooleanArray::from(
-        row_curve.iter().map(|&c| curves[c].summary.monotone).collect::<Vec<_>>(),
+        row_curve
+            .iter()
+            .map(|&c| curves[c].summary.monotone)
+            .collect::<Vec<_>>(),
     )));
     columns.push(per_row(&|c| c.summary.weakening.map(|w| w.i_min)));
     columns.push(per_row(&|c| c.summary.weakening.map(|w| w.i_max)));

@@ -175,7 +175,8 @@ pub fn build(opts: &AtlasOptions) -> Result<BuildReport, AtlasError> {
         full_rebuild_reason = Some("no part file unchanged since the previous atlas".into());
     }
     batches.extend(fresh);
-    let rows = concat_batches(&rows_schema(), &batches).map_err(|e| AtlasError::arrow("concatenate rows", e))?;
+    let rows = concat_batches(&rows_schema(), &batches)
+        .map_err(|e| AtlasError::arrow("concatenate rows", e))?;
     let rows_in = rows.num_rows();
     let assembled = assemble(&rows)?;
     for e in &mut entries {
@@ -192,8 +193,8 @@ pub fn build(opts: &AtlasOptions) -> Result<BuildReport, AtlasError> {
         atlas_rows: assembled.batch.num_rows(),
         files: entries,
     };
-    let mut manifest_text = serde_json::to_string_pretty(&manifest)
-        .map_err(|e| AtlasError::arrow("manifest", e))?;
+    let mut manifest_text =
+        serde_json::to_string_pretty(&manifest).map_err(|e| AtlasError::arrow("manifest", e))?;
     manifest_text.push('\n');
 
     let staging = Staging::new(&out_dir)?;
@@ -201,7 +202,8 @@ pub fn build(opts: &AtlasOptions) -> Result<BuildReport, AtlasError> {
     let mut figures = Vec::new();
     if opts.figures {
         let fig_dir = staging.path().join(FIGURES_DIR);
-        fs::create_dir_all(&fig_dir).map_err(|e| AtlasError::io(&fig_dir, "create directory", e))?;
+        fs::create_dir_all(&fig_dir)
+            .map_err(|e| AtlasError::io(&fig_dir, "create directory", e))?;
         let drawn = crate::figures::render_all(&assembled, &fig_dir)?;
         for f in &drawn {
             order.push(format!("{FIGURES_DIR}/{}", f.png_name()));
@@ -245,7 +247,10 @@ fn select_sources(rows: &RecordBatch, keep: &BTreeSet<String>) -> Result<RecordB
         .column_by_name("source_file")
         .and_then(|c| c.as_any().downcast_ref::<StringArray>())
         .ok_or_else(|| AtlasError::arrow("previous atlas", "source_file missing"))?;
-    let mask: BooleanArray = src.iter().map(|s| Some(s.is_some_and(|s| keep.contains(s)))).collect();
+    let mask: BooleanArray = src
+        .iter()
+        .map(|s| Some(s.is_some_and(|s| keep.contains(s))))
+        .collect();
     filter_record_batch(rows, &mask).map_err(|e| AtlasError::arrow("previous atlas", e))
 }
 
@@ -271,7 +276,9 @@ fn load_previous(out_dir: &Path) -> Result<(Manifest, RecordBatch), String> {
         let reader = ParquetRecordBatchReaderBuilder::try_new(Bytes::from(bytes))
             .and_then(|b| b.build())
             .map_err(|e| e.to_string())?;
-        let batches: Vec<RecordBatch> = reader.collect::<Result<_, _>>().map_err(|e| e.to_string())?;
+        let batches: Vec<RecordBatch> = reader
+            .collect::<Result<_, _>>()
+            .map_err(|e| e.to_string())?;
         let schema = atlas_schema();
         let all = concat_batches(&schema, &batches).map_err(|e| e.to_string())?;
         // Project onto the row columns (results + source_file), re-checking nullability.
@@ -296,18 +303,29 @@ pub fn write_atlas(batch: &RecordBatch, grids: &[PartMeta]) -> Result<Vec<u8>, A
         KeyValue::new(KEY_GRIDS.to_string(), grids_json),
     ];
     let zstd = ZstdLevel::try_new(ZSTD_LEVEL).map_err(|e| AtlasError::arrow("zstd level", e))?;
+    // The same keys on the Arrow schema too: pyarrow and pandas show the schema's metadata
+    // (embedded as ARROW:schema) rather than the file's key-value list.
+    let schema_meta: std::collections::HashMap<String, String> = kv
+        .iter()
+        .map(|k| (k.key.clone(), k.value.clone().unwrap_or_default()))
+        .collect();
     let props = WriterProperties::builder()
         .set_compression(Compression::ZSTD(zstd))
         .set_max_row_group_row_count(Some(ROW_GROUP_ROWS))
         .set_created_by(format!("sweep-atlas {ATLAS_VERSION}"))
         .set_key_value_metadata(Some(kv))
         .build();
+    let schema: Arc<arrow::datatypes::Schema> =
+        Arc::new(atlas_schema().as_ref().clone().with_metadata(schema_meta));
+    let batch = RecordBatch::try_new(schema.clone(), batch.columns().to_vec())
+        .map_err(|e| AtlasError::arrow("atlas writer", e))?;
     let mut buf = Vec::new();
-    let schema: Arc<arrow::datatypes::Schema> = atlas_schema();
     let mut w = ArrowWriter::try_new(&mut buf, schema, Some(props))
         .map_err(|e| AtlasError::arrow("atlas writer", e))?;
-    w.write(batch).map_err(|e| AtlasError::arrow("atlas writer", e))?;
-    w.close().map_err(|e| AtlasError::arrow("atlas writer", e))?;
+    w.write(&batch)
+        .map_err(|e| AtlasError::arrow("atlas writer", e))?;
+    w.close()
+        .map_err(|e| AtlasError::arrow("atlas writer", e))?;
     Ok(buf)
 }
 
@@ -352,7 +370,8 @@ impl Staging {
     fn write(&self, rel: &str, bytes: &[u8]) -> Result<(), AtlasError> {
         let p = self.dir.join(rel);
         let mut f = fs::File::create(&p).map_err(|e| AtlasError::io(&p, "create", e))?;
-        f.write_all(bytes).map_err(|e| AtlasError::io(&p, "write", e))?;
+        f.write_all(bytes)
+            .map_err(|e| AtlasError::io(&p, "write", e))?;
         Ok(())
     }
 
@@ -365,10 +384,12 @@ impl Staging {
             let f = fs::File::open(&p).map_err(|e| AtlasError::io(&p, "open", e))?;
             f.sync_all().map_err(|e| AtlasError::io(&p, "fsync", e))?;
         }
-        fs::create_dir_all(&self.out_dir).map_err(|e| AtlasError::io(&self.out_dir, "create directory", e))?;
+        fs::create_dir_all(&self.out_dir)
+            .map_err(|e| AtlasError::io(&self.out_dir, "create directory", e))?;
         let fig_out = self.out_dir.join(FIGURES_DIR);
         if figures {
-            fs::create_dir_all(&fig_out).map_err(|e| AtlasError::io(&fig_out, "create directory", e))?;
+            fs::create_dir_all(&fig_out)
+                .map_err(|e| AtlasError::io(&fig_out, "create directory", e))?;
         }
         for rel in order {
             let from = self.dir.join(rel);
@@ -408,7 +429,8 @@ impl Drop for Staging {
 
 fn sync_dir(dir: &Path) -> Result<(), AtlasError> {
     let f = fs::File::open(dir).map_err(|e| AtlasError::io(dir, "open directory", e))?;
-    f.sync_all().map_err(|e| AtlasError::io(dir, "fsync directory", e))
+    f.sync_all()
+        .map_err(|e| AtlasError::io(dir, "fsync directory", e))
 }
 
 /// Read an atlas file back (for tests, `sweep diagnose` and users): the table and its key-value
@@ -419,7 +441,8 @@ pub fn read_atlas(path: &Path) -> Result<(RecordBatch, BTreeMap<String, String>)
         file: path.to_path_buf(),
         reason: e.to_string(),
     };
-    let builder = ParquetRecordBatchReaderBuilder::try_new(Bytes::from(bytes)).map_err(|e| perr(&e))?;
+    let builder =
+        ParquetRecordBatchReaderBuilder::try_new(Bytes::from(bytes)).map_err(|e| perr(&e))?;
     let mut kv = BTreeMap::new();
     if let Some(list) = builder.metadata().file_metadata().key_value_metadata() {
         for item in list {

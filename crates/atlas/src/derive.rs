@@ -60,7 +60,13 @@ fn combine_se(ses: &[Option<f64>]) -> Option<f64> {
         return None;
     }
     let n = ses.len() as f64;
-    Some(ses.iter().map(|s| s.unwrap_or(0.0).powi(2)).sum::<f64>().sqrt() / n)
+    Some(
+        ses.iter()
+            .map(|s| s.unwrap_or(0.0).powi(2))
+            .sum::<f64>()
+            .sqrt()
+            / n,
+    )
 }
 
 /// Merge samples that share the same I (bitwise) by averaging; input in any order.
@@ -108,7 +114,8 @@ pub fn analyse(samples: Vec<Sample>) -> CurveSummary {
     let mut any_inc = false;
     for k in 0..s.len() - 1 {
         let d = s[k + 1].mu - s[k].mu;
-        let noise = (s[k].mu_se.unwrap_or(0.0).powi(2) + s[k + 1].mu_se.unwrap_or(0.0).powi(2)).sqrt();
+        let noise =
+            (s[k].mu_se.unwrap_or(0.0).powi(2) + s[k + 1].mu_se.unwrap_or(0.0).powi(2)).sqrt();
         let thr = SLOPE_TOLERANCE + noise;
         if d < -thr {
             first_dec.get_or_insert(k);
@@ -215,11 +222,19 @@ mod tests {
             mu_se: se,
             phi_se: se,
         };
-        let noisy = vec![mk(0.01, 0.40, Some(0.01)), mk(0.02, 0.39, Some(0.01)), mk(0.04, 0.45, Some(0.01))];
+        let noisy = vec![
+            mk(0.01, 0.40, Some(0.01)),
+            mk(0.02, 0.39, Some(0.01)),
+            mk(0.04, 0.45, Some(0.01)),
+        ];
         let c = analyse(noisy);
         assert_eq!(c.weakening, None);
         assert_eq!(c.monotone, Some(true));
-        let exact = vec![mk(0.01, 0.40, None), mk(0.02, 0.39, None), mk(0.04, 0.45, None)];
+        let exact = vec![
+            mk(0.01, 0.40, None),
+            mk(0.02, 0.39, None),
+            mk(0.04, 0.45, None),
+        ];
         let c = analyse(exact);
         assert_eq!(c.monotone, Some(false));
         assert_eq!(c.weakening.unwrap().i_max, 0.02);

@@ -29,11 +29,15 @@ pub enum AtlasError {
     Parquet { file: PathBuf, reason: String },
 
     /// The `sweep.schema_version` key-value metadata is missing.
-    #[error("{file}: key-value metadata `sweep.schema_version` is missing (not a sweep part file?)")]
+    #[error(
+        "{file}: key-value metadata `sweep.schema_version` is missing (not a sweep part file?)"
+    )]
     MissingSchemaVersion { file: PathBuf },
 
     /// The file was written with a schema version this atlas does not read.
-    #[error("{file}: schema version {found:?} is not supported (this atlas reads version {expected:?})")]
+    #[error(
+        "{file}: schema version {found:?} is not supported (this atlas reads version {expected:?})"
+    )]
     UnsupportedSchemaVersion {
         file: PathBuf,
         found: String,

@@ -269,8 +269,15 @@ struct Series {
 }
 
 /// Reference curves μ_p = μ_dry and μ_p = μ_lub∞ on a log grid of I: (μ series, φ series).
-fn references(fam: &Family<'_>, i_lo: f64, i_hi: f64) -> Result<(Vec<Series>, Vec<Series>), AtlasError> {
-    let curve = format!("{} (μ_dry = {}, μ_lub∞ = {})", fam.model, fam.mu_dry, fam.mu_lub_inf);
+fn references(
+    fam: &Family<'_>,
+    i_lo: f64,
+    i_hi: f64,
+) -> Result<(Vec<Series>, Vec<Series>), AtlasError> {
+    let curve = format!(
+        "{} (μ_dry = {}, μ_lub∞ = {})",
+        fam.model, fam.mu_dry, fam.mu_lub_inf
+    );
     let perr = |e: sweep_physics::PhysicsError| AtlasError::Physics {
         curve: curve.clone(),
         reason: e.to_string(),
@@ -294,7 +301,7 @@ fn references(fam: &Family<'_>, i_lo: f64, i_hi: f64) -> Result<(Vec<Series>, Ve
             mus.push((i, p.mu, None));
             phis.push((i, p.phi, None));
         }
-        let label = format!("μp = {name} = {}", fmt_num(mu_p));
+        let label = format!("μₚ = {name} = {}", fmt_num(mu_p));
         mu_out.push(Series {
             label: label.clone(),
             color,
@@ -319,7 +326,11 @@ fn data_series(fam: &Family<'_>) -> (Vec<Series>, Vec<Series>) {
     let mut mu = Vec::new();
     let mut phi = Vec::new();
     for (k, c) in fam.curves.iter().enumerate() {
-        let t = if n > 1 { k as f64 / (n - 1) as f64 } else { 0.0 };
+        let t = if n > 1 {
+            k as f64 / (n - 1) as f64
+        } else {
+            0.0
+        };
         let color = viridis(t);
         let s = &c.summary.samples;
         let markers = dem || s.len() <= 8;
@@ -378,8 +389,8 @@ fn draw_panel<DB: DrawingBackend>(
         .margin_top(px(34.0))
         .margin_right(px(18.0))
         .margin_left(px(6.0))
-        .margin_bottom(px(6.0))
-        .x_label_area_size(px(56.0))
+        .margin_bottom(px(2.0))
+        .x_label_area_size(px(64.0))
         .y_label_area_size(px(70.0))
         .build_cartesian_2d((x_range.0..x_range.1).log_scale(), y0..y1)
         .map_err(|e| e.to_string())?;
@@ -392,10 +403,10 @@ fn draw_panel<DB: DrawingBackend>(
         .x_label_formatter(&|v| fmt_log_tick(*v))
         .y_label_formatter(&|v| format!("{v:.2}"))
         .x_labels(20)
-        .y_labels(8)
+        .y_labels(7)
         .label_style(label_font)
         .axis_desc_style(desc_font)
-        .light_line_style(RGBColor(235, 235, 235))
+        .light_line_style(RGBColor(242, 242, 242))
         .bold_line_style(RGBColor(215, 215, 215))
         .axis_style(RGBColor(60, 60, 60).stroke_width(1))
         .draw()
@@ -426,16 +437,29 @@ fn draw_panel<DB: DrawingBackend>(
         if !bars.is_empty() {
             chart
                 .draw_series(bars.iter().map(|&(x, lo, hi)| {
-                    ErrorBar::new_vertical(x, lo, (lo + hi) / 2.0, hi, s.color.stroke_width(lw.max(2) / 2 + 1), px(9.0) as u32)
+                    ErrorBar::new_vertical(
+                        x,
+                        lo,
+                        (lo + hi) / 2.0,
+                        hi,
+                        s.color.stroke_width(lw.max(2) / 2 + 1),
+                        px(9.0) as u32,
+                    )
                 }))
                 .map_err(|e| e.to_string())?;
         }
         if s.markers {
             chart
-                .draw_series(pts.iter().map(|&p| Circle::new(p, px(4.5), s.color.filled())))
+                .draw_series(
+                    pts.iter()
+                        .map(|&p| Circle::new(p, px(4.5), s.color.filled())),
+                )
                 .map_err(|e| e.to_string())?;
             chart
-                .draw_series(pts.iter().map(|&p| Circle::new(p, px(4.5), WHITE.stroke_width(1))))
+                .draw_series(
+                    pts.iter()
+                        .map(|&p| Circle::new(p, px(4.5), WHITE.stroke_width(1))),
+                )
                 .map_err(|e| e.to_string())?;
         }
     }
@@ -458,9 +482,12 @@ fn draw_legend<DB: DrawingBackend>(
 ) -> DrawResult {
     let px = |v: f64| (v * scale).round() as i32;
     let font = ("sans-serif", px(16.0)).into_font().color(&BLACK);
-    let head = ("sans-serif", px(17.0)).into_font().color(&RGBColor(60, 60, 60));
+    let head = ("sans-serif", px(17.0))
+        .into_font()
+        .color(&RGBColor(60, 60, 60));
     let mut y = px(50.0);
-    area.draw_text(heading, &head, (px(8.0), y)).map_err(|e| e.to_string())?;
+    area.draw_text(heading, &head, (px(8.0), y))
+        .map_err(|e| e.to_string())?;
     y += px(30.0);
     let row = px(25.0);
     let x0 = px(10.0);
@@ -471,18 +498,25 @@ fn draw_legend<DB: DrawingBackend>(
         if s.dashed {
             for k in 0..3 {
                 let a = x0 + k * px(13.0);
-                area.draw(&PathElement::new(vec![(a, yc), ((a + px(8.0)).min(x1), yc)], s.color.stroke_width(lw)))
-                    .map_err(|e| e.to_string())?;
+                area.draw(&PathElement::new(
+                    vec![(a, yc), ((a + px(8.0)).min(x1), yc)],
+                    s.color.stroke_width(lw),
+                ))
+                .map_err(|e| e.to_string())?;
             }
         } else {
-            area.draw(&PathElement::new(vec![(x0, yc), (x1, yc)], s.color.stroke_width(lw)))
-                .map_err(|e| e.to_string())?;
+            area.draw(&PathElement::new(
+                vec![(x0, yc), (x1, yc)],
+                s.color.stroke_width(lw),
+            ))
+            .map_err(|e| e.to_string())?;
             if s.markers {
                 area.draw(&Circle::new(((x0 + x1) / 2, yc), px(4.5), s.color.filled()))
                     .map_err(|e| e.to_string())?;
             }
         }
-        area.draw_text(&s.label, &font, (x1 + px(10.0), y)).map_err(|e| e.to_string())?;
+        area.draw_text(&s.label, &font, (x1 + px(10.0), y))
+            .map_err(|e| e.to_string())?;
         y += row;
         if std::ptr::eq(s, data.last().unwrap_or(s)) && !refs.is_empty() {
             y += px(10.0);
@@ -514,7 +548,9 @@ fn draw_family<DB: DrawingBackend>(
         .curves
         .iter()
         .flat_map(|c| c.summary.samples.iter().map(|s| s.i))
-        .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), i| (a.min(i), b.max(i)));
+        .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), i| {
+            (a.min(i), b.max(i))
+        });
     let x_range = (i_lo / 10f64.powf(0.08), i_hi * 10f64.powf(0.08));
     let (mu_data, phi_data) = data_series(fam);
     let (mu_ref, phi_ref) = references(fam, x_range.0, x_range.1).map_err(|e| e.to_string())?;
@@ -557,8 +593,16 @@ pub fn render_all(atlas: &Assembled, dir: &Path) -> Result<Vec<Figure>, AtlasErr
     }
     let mut out = Vec::new();
     for fam in &fams {
-        let several = physics_per_model.get(fam.model.as_str()).map_or(0, |v| v.len()) > 1;
-        let mut stem = format!("{}_vary-{}_{}", fam.model, fam.axis.slug(), fam.axis.fixed_slug(fam.fixed));
+        let several = physics_per_model
+            .get(fam.model.as_str())
+            .map_or(0, |v| v.len())
+            > 1;
+        let mut stem = format!(
+            "{}_vary-{}_{}",
+            fam.model,
+            fam.axis.slug(),
+            fam.axis.fixed_slug(fam.fixed)
+        );
         let mut title = format!(
             "{}: {} ({})",
             model_title(&fam.model),
@@ -567,11 +611,20 @@ pub fn render_all(atlas: &Assembled, dir: &Path) -> Result<Vec<Figure>, AtlasErr
         );
         if several {
             stem.push_str(&format!("_mud{}_mul{}", fam.mu_dry, fam.mu_lub_inf));
-            title.push_str(&format!(", μ_dry = {}, μ_lub∞ = {}", fam.mu_dry, fam.mu_lub_inf));
+            title.push_str(&format!(
+                ", μ_dry = {}, μ_lub∞ = {}",
+                fam.mu_dry, fam.mu_lub_inf
+            ));
         }
         let stem: String = stem
             .chars()
-            .map(|c| if c.is_ascii_alphanumeric() || c == '.' || c == '-' || c == '_' { c } else { '_' })
+            .map(|c| {
+                if c.is_ascii_alphanumeric() || c == '.' || c == '-' || c == '_' {
+                    c
+                } else {
+                    '_'
+                }
+            })
             .collect();
         let png = dir.join(format!("{stem}.png"));
         let svg = dir.join(format!("{stem}.svg"));
@@ -587,7 +640,11 @@ pub fn render_all(atlas: &Assembled, dir: &Path) -> Result<Vec<Figure>, AtlasErr
             let root = SVGBackend::new(&svg, FIGURE_SIZE).into_drawing_area();
             draw_family(root, fam, &title, 1.0).map_err(|r| plot_err(&svg, r))?;
         }
-        let mut sweeps: Vec<String> = fam.curves.iter().flat_map(|c| c.sweeps.iter().cloned()).collect();
+        let mut sweeps: Vec<String> = fam
+            .curves
+            .iter()
+            .flat_map(|c| c.sweeps.iter().cloned())
+            .collect();
         sweeps.sort();
         sweeps.dedup();
         out.push(Figure {

@@ -125,11 +125,15 @@ pub fn part_schema() -> Arc<Schema> {
 
 /// The rows as an Arrow batch in the part-file schema.
 pub fn batch(rows: &[PartRow]) -> Result<RecordBatch, AtlasError> {
-    let s = |f: fn(&PartRow) -> &str| -> ArrayRef { Arc::new(StringArray::from(rows.iter().map(f).collect::<Vec<_>>())) };
+    let s = |f: fn(&PartRow) -> &str| -> ArrayRef {
+        Arc::new(StringArray::from(rows.iter().map(f).collect::<Vec<_>>()))
+    };
     let os = |f: fn(&PartRow) -> Option<&str>| -> ArrayRef {
         Arc::new(StringArray::from(rows.iter().map(f).collect::<Vec<_>>()))
     };
-    let d = |f: fn(&PartRow) -> f64| -> ArrayRef { Arc::new(Float64Array::from(rows.iter().map(f).collect::<Vec<_>>())) };
+    let d = |f: fn(&PartRow) -> f64| -> ArrayRef {
+        Arc::new(Float64Array::from(rows.iter().map(f).collect::<Vec<_>>()))
+    };
     let od = |f: fn(&PartRow) -> Option<f64>| -> ArrayRef {
         Arc::new(Float64Array::from(rows.iter().map(f).collect::<Vec<_>>()))
     };
@@ -158,7 +162,9 @@ pub fn batch(rows: &[PartRow]) -> Result<RecordBatch, AtlasError> {
         od(|r| r.strain),
         oi(|r| r.steps),
         oi(|r| r.n_particles),
-        Arc::new(BooleanArray::from(rows.iter().map(|r| r.steady).collect::<Vec<_>>())),
+        Arc::new(BooleanArray::from(
+            rows.iter().map(|r| r.steady).collect::<Vec<_>>(),
+        )),
         od(|r| r.pressure_pa),
         od(|r| r.diameter_m),
         od(|r| r.contact_alpha),
@@ -166,15 +172,25 @@ pub fn batch(rows: &[PartRow]) -> Result<RecordBatch, AtlasError> {
         od(|r| r.contact_peak),
     ];
     debug_assert_eq!(cols.len(), result_columns().len());
-    debug_assert!(result_columns().iter().zip(&cols).all(|(c, a)| c.ty != ColType::Str || a.data_type() == &c.ty.data_type()));
+    debug_assert!(result_columns()
+        .iter()
+        .zip(&cols)
+        .all(|(c, a)| c.ty != ColType::Str || a.data_type() == &c.ty.data_type()));
     RecordBatch::try_new(part_schema(), cols).map_err(|e| AtlasError::arrow("fixture batch", e))
 }
 
 /// Encode rows as a part file with the given metadata; `schema_version` overrides the version
 /// key (`None` = the supported one) so that tests can write other versions.
-pub fn encode(rows: &[PartRow], meta: &PartMeta, schema_version: Option<&str>) -> Result<Vec<u8>, AtlasError> {
+pub fn encode(
+    rows: &[PartRow],
+    meta: &PartMeta,
+    schema_version: Option<&str>,
+) -> Result<Vec<u8>, AtlasError> {
     let kv = vec![
-        KeyValue::new(KEY_SCHEMA_VERSION.into(), schema_version.unwrap_or(SCHEMA_VERSION).to_string()),
+        KeyValue::new(
+            KEY_SCHEMA_VERSION.into(),
+            schema_version.unwrap_or(SCHEMA_VERSION).to_string(),
+        ),
         KeyValue::new(KEY_CODE_VERSION.into(), meta.code_version.clone()),
         KeyValue::new(KEY_GRID_NAME.into(), meta.grid_name.clone()),
         KeyValue::new(KEY_GRID_YAML.into(), meta.grid_yaml.clone()),
@@ -186,9 +202,12 @@ pub fn encode(rows: &[PartRow], meta: &PartMeta, schema_version: Option<&str>) -
         .build();
     let mut buf = Vec::new();
     let b = batch(rows)?;
-    let mut w = ArrowWriter::try_new(&mut buf, part_schema(), Some(props)).map_err(|e| AtlasError::arrow("fixture writer", e))?;
-    w.write(&b).map_err(|e| AtlasError::arrow("fixture writer", e))?;
-    w.close().map_err(|e| AtlasError::arrow("fixture writer", e))?;
+    let mut w = ArrowWriter::try_new(&mut buf, part_schema(), Some(props))
+        .map_err(|e| AtlasError::arrow("fixture writer", e))?;
+    w.write(&b)
+        .map_err(|e| AtlasError::arrow("fixture writer", e))?;
+    w.close()
+        .map_err(|e| AtlasError::arrow("fixture writer", e))?;
     Ok(buf)
 }
 

@@ -41,7 +41,12 @@ th{background:#f5f5f5}td.l,th.l{text-align:left}pre{background:#f7f7f7;padding:.
 .meta{color:#555}";
 
 /// The page. Deterministic: built only from the atlas, its manifest and the figures.
-pub fn index_html(atlas: &Assembled, grids: &[PartMeta], manifest: &Manifest, figures: &[Figure]) -> String {
+pub fn index_html(
+    atlas: &Assembled,
+    grids: &[PartMeta],
+    manifest: &Manifest,
+    figures: &[Figure],
+) -> String {
     let mut h = String::new();
     let _ = write!(
         h,
@@ -69,12 +74,20 @@ pub fn index_html(atlas: &Assembled, grids: &[PartMeta], manifest: &Manifest, fi
 
     let _ = writeln!(h, "<h2>Sweeps</h2>");
     for g in grids {
-        let name = if g.grid_name.is_empty() { "(unnamed)" } else { &g.grid_name };
+        let name = if g.grid_name.is_empty() {
+            "(unnamed)"
+        } else {
+            &g.grid_name
+        };
         let _ = writeln!(
             h,
             "<details><summary><b>{}</b> — code version {}</summary><pre>{}</pre></details>",
             esc(name),
-            esc(if g.code_version.is_empty() { "unknown" } else { &g.code_version }),
+            esc(if g.code_version.is_empty() {
+                "unknown"
+            } else {
+                &g.code_version
+            }),
             esc(&g.grid_yaml)
         );
     }

@@ -38,7 +38,9 @@ pub struct PartFile {
 }
 
 /// The grid metadata a part file carries.
-#[derive(Clone, Debug, Default, PartialEq, Eq, PartialOrd, Ord, serde::Serialize, serde::Deserialize)]
+#[derive(
+    Clone, Debug, Default, PartialEq, Eq, PartialOrd, Ord, serde::Serialize, serde::Deserialize,
+)]
 pub struct PartMeta {
     pub grid_name: String,
     pub code_version: String,
@@ -68,7 +70,11 @@ fn is_atlas_dir(dir: &Path) -> bool {
     };
     serde_json::from_str::<serde_json::Value>(&text)
         .ok()
-        .and_then(|v| v.get("format").and_then(|f| f.as_str()).map(|f| f == MANIFEST_FORMAT))
+        .and_then(|v| {
+            v.get("format")
+                .and_then(|f| f.as_str())
+                .map(|f| f == MANIFEST_FORMAT)
+        })
         .unwrap_or(false)
 }
 
@@ -292,7 +298,12 @@ fn decode(bytes: Bytes) -> Result<Decoded, String> {
 }
 
 /// Value checks beyond types: identifiers, enumerations and finite coordinates.
-fn check_values(file: &Path, name: &'static str, ty: ColType, arr: &ArrayRef) -> Result<(), AtlasError> {
+fn check_values(
+    file: &Path,
+    name: &'static str,
+    ty: ColType,
+    arr: &ArrayRef,
+) -> Result<(), AtlasError> {
     let bad = |row: usize, reason: String| AtlasError::BadValue {
         file: file.to_path_buf(),
         row,
@@ -304,8 +315,15 @@ fn check_values(file: &Path, name: &'static str, ty: ColType, arr: &ArrayRef) ->
             let a = as_str(arr).ok_or_else(|| bad(0, "not Utf8".into()))?;
             for (row, v) in a.iter().enumerate() {
                 let v = v.unwrap_or("");
-                if v.len() != 32 || !v.bytes().all(|b| b.is_ascii_digit() || (b'a'..=b'f').contains(&b)) {
-                    return Err(bad(row, format!("point id {v:?} is not 32 lowercase hex characters")));
+                if v.len() != 32
+                    || !v
+                        .bytes()
+                        .all(|b| b.is_ascii_digit() || (b'a'..=b'f').contains(&b))
+                {
+                    return Err(bad(
+                        row,
+                        format!("point id {v:?} is not 32 lowercase hex characters"),
+                    ));
                 }
             }
         }

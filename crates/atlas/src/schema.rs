@@ -54,7 +54,10 @@ impl ColType {
     /// Whether a part-file column of type `dt` can be read as this type without loss.
     pub fn accepts(self, dt: &DataType) -> bool {
         match self {
-            ColType::Str => matches!(dt, DataType::Utf8 | DataType::LargeUtf8 | DataType::Utf8View),
+            ColType::Str => matches!(
+                dt,
+                DataType::Utf8 | DataType::LargeUtf8 | DataType::Utf8View
+            ),
             other => *dt == other.data_type(),
         }
     }
@@ -140,7 +143,11 @@ pub fn rows_schema() -> SchemaRef {
 
 /// Arrow schema of the atlas file (without key-value metadata).
 pub fn atlas_schema() -> SchemaRef {
-    let mut fields: Vec<Field> = rows_schema().fields().iter().map(|f| (**f).clone()).collect();
+    let mut fields: Vec<Field> = rows_schema()
+        .fields()
+        .iter()
+        .map(|f| (**f).clone())
+        .collect();
     fields.extend(DERIVED_COLUMNS.iter().map(field));
     Arc::new(Schema::new(fields))
 }

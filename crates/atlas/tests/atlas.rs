@@ -9,11 +9,16 @@ use sweep_atlas::{build, read_atlas, AtlasError, AtlasOptions, ATLAS_FILE};
 use sweep_physics::{Closure, FrictionLaw, MeanField};
 
 fn meanfield(delta_l: f64) -> MeanField {
-    MeanField::new(FrictionLaw::new(0.5, 0.05, delta_l).unwrap(), Closure::paper_default())
+    MeanField::new(
+        FrictionLaw::new(0.5, 0.05, delta_l).unwrap(),
+        Closure::paper_default(),
+    )
 }
 
 fn log_i(n: usize) -> Vec<f64> {
-    (0..n).map(|k| 10f64.powf(-3.0 + 3.0 * k as f64 / (n - 1) as f64)).collect()
+    (0..n)
+        .map(|k| 10f64.powf(-3.0 + 3.0 * k as f64 / (n - 1) as f64))
+        .collect()
 }
 
 /// A mean-field curve computed with sweep-physics, as the orchestration would store it.
@@ -48,8 +53,18 @@ fn populate(dir: &Path) {
     for p in [1e-7, 1e-5, 1e-3] {
         pressure.extend(mf_rows("fig5-pressure", p, 5.0, 0.9, 13));
     }
-    fixture::write_part(&dir.join("fig5-pressure/part-00000.parquet"), &pressure[..20], &fixture::meta("fig5-pressure")).unwrap();
-    fixture::write_part(&dir.join("fig5-pressure/part-00001.parquet"), &pressure[20..], &fixture::meta("fig5-pressure")).unwrap();
+    fixture::write_part(
+        &dir.join("fig5-pressure/part-00000.parquet"),
+        &pressure[..20],
+        &fixture::meta("fig5-pressure"),
+    )
+    .unwrap();
+    fixture::write_part(
+        &dir.join("fig5-pressure/part-00001.parquet"),
+        &pressure[20..],
+        &fixture::meta("fig5-pressure"),
+    )
+    .unwrap();
     let mut coating = Vec::new();
     for b in [1.0, 5.0] {
         coating.extend(mf_rows("fig5-coating", 1e-5, b, 0.9, 13));
@@ -62,7 +77,12 @@ fn populate(dir: &Path) {
     failed.mu_p_eff = None;
     failed.error = Some("worker lost".into());
     coating.push(failed);
-    fixture::write_part(&dir.join("fig5-thickness/part-00000.parquet"), &coating, &fixture::meta("fig5-coating")).unwrap();
+    fixture::write_part(
+        &dir.join("fig5-thickness/part-00000.parquet"),
+        &coating,
+        &fixture::meta("fig5-coating"),
+    )
+    .unwrap();
     // Things discovery must ignore.
     fs::write(dir.join("README.txt"), "not a part file").unwrap();
     fs::create_dir_all(dir.join(".staging")).unwrap();
@@ -72,10 +92,18 @@ fn populate(dir: &Path) {
 }
 
 fn f64col<'a>(b: &'a arrow::array::RecordBatch, name: &str) -> &'a Float64Array {
-    b.column_by_name(name).unwrap().as_any().downcast_ref().unwrap()
+    b.column_by_name(name)
+        .unwrap()
+        .as_any()
+        .downcast_ref()
+        .unwrap()
 }
 fn strcol<'a>(b: &'a arrow::array::RecordBatch, name: &str) -> &'a StringArray {
-    b.column_by_name(name).unwrap().as_any().downcast_ref().unwrap()
+    b.column_by_name(name)
+        .unwrap()
+        .as_any()
+        .downcast_ref()
+        .unwrap()
 }
 
 #[test]
@@ -84,7 +112,10 @@ fn assembles_dedups_sorts_and_matches_physics() {
     let dir = tmp.path();
     populate(dir);
     let rep = build(&opts(dir, None)).unwrap();
-    assert_eq!(rep.files, 3, "the README, the staging and _tmp files are not part files");
+    assert_eq!(
+        rep.files, 3,
+        "the README, the staging and _tmp files are not part files"
+    );
     // 3 × 13 pressure rows + 2 × 13 coating rows + 1 failed; (1e-5, 5) is in both sweeps.
     assert_eq!(rep.rows_in, 39 + 26 + 1);
     assert_eq!(rep.duplicates, 13 + 1);
@@ -93,12 +124,19 @@ fn assembles_dedups_sorts_and_matches_physics() {
     assert_eq!(rep.out_dir, dir.join("atlas"));
 
     let (b, kv) = read_atlas(&dir.join("atlas").join(ATLAS_FILE)).unwrap();
-    assert_eq!(kv.get("sweep.schema_version").map(String::as_str), Some("1"));
+    assert_eq!(
+        kv.get("sweep.schema_version").map(String::as_str),
+        Some("1")
+    );
     let grids: serde_json::Value = serde_json::from_str(&kv["sweep.grids"]).unwrap();
     assert_eq!(grids.as_array().unwrap().len(), 2);
     assert_eq!(b.num_rows(), 52);
     // Sorted by (model, P, b, dL, I).
-    let (p, bt, i) = (f64col(&b, "P_over_Pstar"), f64col(&b, "b_tilde"), f64col(&b, "I"));
+    let (p, bt, i) = (
+        f64col(&b, "P_over_Pstar"),
+        f64col(&b, "b_tilde"),
+        f64col(&b, "I"),
+    );
     for r in 1..b.num_rows() {
         let prev = (p.value(r - 1), bt.value(r - 1), i.value(r - 1));
         let cur = (p.value(r), bt.value(r), i.value(r));
@@ -115,13 +153,23 @@ fn assembles_dedups_sorts_and_matches_physics() {
     }
     // Derived columns agree with a direct analysis of each curve.
     let curve = strcol(&b, "curve_id");
-    let npts: &Int64Array = b.column_by_name("curve_points").unwrap().as_any().downcast_ref().unwrap();
+    let npts: &Int64Array = b
+        .column_by_name("curve_points")
+        .unwrap()
+        .as_any()
+        .downcast_ref()
+        .unwrap();
     assert!(npts.values().iter().all(|&n| n == 13));
     let distinct: std::collections::BTreeSet<&str> = curve.iter().flatten().collect();
     assert_eq!(distinct.len(), 4);
     let qs_i = f64col(&b, "I_quasistatic");
     let qs_mu = f64col(&b, "mu_quasistatic");
-    let mono: &BooleanArray = b.column_by_name("mu_monotone").unwrap().as_any().downcast_ref().unwrap();
+    let mono: &BooleanArray = b
+        .column_by_name("mu_monotone")
+        .unwrap()
+        .as_any()
+        .downcast_ref()
+        .unwrap();
     let wmin = f64col(&b, "weakening_I_min");
     for r in 0..b.num_rows() {
         assert_eq!(qs_i.value(r), 1e-3);
@@ -130,14 +178,19 @@ fn assembles_dedups_sorts_and_matches_physics() {
         // Sampled slopes recomputed here.
         let s = m.eval(1e-3, p.value(r), bt.value(r)).unwrap();
         let _ = s;
-        let curve_mu: Vec<f64> = log_i(13).iter().map(|&ii| m.eval(ii, p.value(r), bt.value(r)).unwrap().mu).collect();
+        let curve_mu: Vec<f64> = log_i(13)
+            .iter()
+            .map(|&ii| m.eval(ii, p.value(r), bt.value(r)).unwrap().mu)
+            .collect();
         let dec = curve_mu.windows(2).any(|w| w[1] - w[0] < -1e-12);
         let inc = curve_mu.windows(2).any(|w| w[1] - w[0] > 1e-12);
         assert_eq!(mono.value(r), !(dec && inc), "row {r}");
         assert_eq!(wmin.is_valid(r), dec, "row {r}");
     }
     // At P/P* = 1e-5, b̃ = 5, ΔL = 0.9 the mean-field μ(I) is non-monotone (Fig. 5a).
-    let row = (0..b.num_rows()).find(|&r| p.value(r) == 1e-5 && bt.value(r) == 5.0).unwrap();
+    let row = (0..b.num_rows())
+        .find(|&r| p.value(r) == 1e-5 && bt.value(r) == 5.0)
+        .unwrap();
     assert!(!mono.value(row), "the paper's velocity-weakening branch");
 }
 
@@ -154,10 +207,18 @@ fn byte_identical_rebuilds() {
     build(&o).unwrap();
     let ba = fs::read(a.join(ATLAS_FILE)).unwrap();
     assert_eq!(ba, fs::read(b.join(ATLAS_FILE)).unwrap());
-    assert_eq!(fs::read(a.join("manifest.json")).unwrap(), fs::read(b.join("manifest.json")).unwrap());
+    assert_eq!(
+        fs::read(a.join("manifest.json")).unwrap(),
+        fs::read(b.join("manifest.json")).unwrap()
+    );
     // Rebuilding in place (all files reused) changes nothing.
     let rep = build(&opts(&dir, Some(a.clone()))).unwrap();
-    assert_eq!((rep.files_read, rep.files_reused), (1, 2), "the file with a lost duplicate is re-read ({:?})", rep.full_rebuild_reason);
+    assert_eq!(
+        (rep.files_read, rep.files_reused),
+        (1, 2),
+        "the file with a lost duplicate is re-read ({:?})",
+        rep.full_rebuild_reason
+    );
     assert_eq!(ba, fs::read(a.join(ATLAS_FILE)).unwrap());
     // No staging directory left behind.
     let leftovers: Vec<_> = fs::read_dir(tmp.path())
@@ -176,14 +237,32 @@ fn incremental_equals_full() {
     let inc = tmp.path().join("inc");
     build(&opts(&dir, Some(inc.clone()))).unwrap();
     // Add a sweep, replace a part file with different content, remove another.
-    fixture::write_part(&dir.join("fig5-width/part-00000.parquet"), &mf_rows("fig5-width", 1e-5, 5.0, 0.3, 9), &fixture::meta("fig5-width")).unwrap();
-    fixture::write_part(&dir.join("fig5-width/part-00001.parquet"), &mf_rows("fig5-width", 1e-5, 5.0, 1.5, 9), &fixture::meta("fig5-width")).unwrap();
+    fixture::write_part(
+        &dir.join("fig5-width/part-00000.parquet"),
+        &mf_rows("fig5-width", 1e-5, 5.0, 0.3, 9),
+        &fixture::meta("fig5-width"),
+    )
+    .unwrap();
+    fixture::write_part(
+        &dir.join("fig5-width/part-00001.parquet"),
+        &mf_rows("fig5-width", 1e-5, 5.0, 1.5, 9),
+        &fixture::meta("fig5-width"),
+    )
+    .unwrap();
     let replaced = mf_rows("fig5-pressure", 1e-6, 5.0, 0.9, 13);
-    fixture::write_part(&dir.join("fig5-pressure/part-00001.parquet"), &replaced, &fixture::meta("fig5-pressure")).unwrap();
+    fixture::write_part(
+        &dir.join("fig5-pressure/part-00001.parquet"),
+        &replaced,
+        &fixture::meta("fig5-pressure"),
+    )
+    .unwrap();
     fs::remove_file(dir.join("fig5-thickness/part-00000.parquet")).unwrap();
     let rep = build(&opts(&dir, Some(inc.clone()))).unwrap();
     assert_eq!(rep.files, 4);
-    assert_eq!(rep.files_reused, 1, "only fig5-pressure/part-00000 is unchanged");
+    assert_eq!(
+        rep.files_reused, 1,
+        "only fig5-pressure/part-00000 is unchanged"
+    );
     assert_eq!(rep.files_read, 3);
     let full = tmp.path().join("full");
     let mut o = opts(&dir, Some(full.clone()));
@@ -191,8 +270,14 @@ fn incremental_equals_full() {
     let rep_full = build(&o).unwrap();
     assert_eq!(rep_full.files_read, 4);
     assert_eq!(rep.rows, rep_full.rows);
-    assert_eq!(fs::read(inc.join(ATLAS_FILE)).unwrap(), fs::read(full.join(ATLAS_FILE)).unwrap());
-    assert_eq!(fs::read(inc.join("manifest.json")).unwrap(), fs::read(full.join("manifest.json")).unwrap());
+    assert_eq!(
+        fs::read(inc.join(ATLAS_FILE)).unwrap(),
+        fs::read(full.join(ATLAS_FILE)).unwrap()
+    );
+    assert_eq!(
+        fs::read(inc.join("manifest.json")).unwrap(),
+        fs::read(full.join("manifest.json")).unwrap()
+    );
     // 20 (part-00000) + 13 (replaced) + 18 (width) rows.
     assert_eq!(rep.rows, 20 + 13 + 18);
 }
@@ -219,12 +304,26 @@ fn assert_refused(dir: &Path, out: &Path, file: &Path, check: impl Fn(&AtlasErro
     let err = build(&opts(dir, Some(out.to_path_buf()))).unwrap_err();
     let msg = err.to_string();
     assert!(check(&err), "unexpected error: {err:?}");
-    assert!(msg.contains(&file.display().to_string()), "error must name {}: {msg}", file.display());
-    assert_eq!(fs::read(out.join(ATLAS_FILE)).unwrap(), before, "atlas left intact");
-    assert_eq!(fs::read(out.join("manifest.json")).unwrap(), before_manifest);
+    assert!(
+        msg.contains(&file.display().to_string()),
+        "error must name {}: {msg}",
+        file.display()
+    );
+    assert_eq!(
+        fs::read(out.join(ATLAS_FILE)).unwrap(),
+        before,
+        "atlas left intact"
+    );
+    assert_eq!(
+        fs::read(out.join("manifest.json")).unwrap(),
+        before_manifest
+    );
     let parent = out.parent().unwrap();
     assert!(
-        fs::read_dir(parent).unwrap().flatten().all(|e| !e.file_name().to_string_lossy().contains("staging")),
+        fs::read_dir(parent)
+            .unwrap()
+            .flatten()
+            .all(|e| !e.file_name().to_string_lossy().contains("staging")),
         "no staging left"
     );
 }
@@ -244,7 +343,9 @@ fn corrupt_part_file_is_refused() {
     let bad = dir.join("fig5-width/part-00000.parquet");
     fs::create_dir_all(bad.parent().unwrap()).unwrap();
     fs::write(&bad, b"PAR1 this is not a parquet file at all PAR1").unwrap();
-    assert_refused(&dir, &out, &bad, |e| matches!(e, AtlasError::Parquet { .. }));
+    assert_refused(&dir, &out, &bad, |e| {
+        matches!(e, AtlasError::Parquet { .. })
+    });
 }
 
 #[test]
@@ -256,7 +357,9 @@ fn truncated_part_file_is_refused() {
         let bad = dir.join("fig5-width/part-00000.parquet");
         fs::create_dir_all(bad.parent().unwrap()).unwrap();
         fs::write(&bad, &bytes[..cut]).unwrap();
-        assert_refused(&dir, &out, &bad, |e| matches!(e, AtlasError::Parquet { .. }));
+        assert_refused(&dir, &out, &bad, |e| {
+            matches!(e, AtlasError::Parquet { .. })
+        });
     }
     // A byte flipped inside the footer of a changed file (same size, new mtime).
     let victim = dir.join("fig5-thickness/part-00000.parquet");
@@ -279,8 +382,17 @@ fn other_schema_version_is_refused() {
     let bad = dir.join("v2/part-00000.parquet");
     fs::create_dir_all(bad.parent().unwrap()).unwrap();
     let rows = mf_rows("v2", 1e-5, 5.0, 0.3, 5);
-    fs::write(&bad, fixture::encode(&rows, &fixture::meta("v2"), Some("2")).unwrap()).unwrap();
-    assert_refused(&dir, &out, &bad, |e| matches!(e, AtlasError::UnsupportedSchemaVersion { found, .. } if found == "2"));
+    fs::write(
+        &bad,
+        fixture::encode(&rows, &fixture::meta("v2"), Some("2")).unwrap(),
+    )
+    .unwrap();
+    assert_refused(
+        &dir,
+        &out,
+        &bad,
+        |e| matches!(e, AtlasError::UnsupportedSchemaVersion { found, .. } if found == "2"),
+    );
 }
 
 #[test]
@@ -292,16 +404,41 @@ fn schema_violations_are_refused_with_the_column() {
     rows[3].model = "lammps".into();
     fixture::write_part(&bad, &rows, &fixture::meta("bad")).unwrap();
     assert_refused(&dir, &out, &bad, |e| {
-        matches!(e, AtlasError::BadValue { row: 3, column: "model", .. })
+        matches!(
+            e,
+            AtlasError::BadValue {
+                row: 3,
+                column: "model",
+                ..
+            }
+        )
     });
     let mut rows = mf_rows("bad", 1e-5, 5.0, 0.3, 5);
     rows[1].point_id = "XYZ".into();
     fixture::write_part(&bad, &rows, &fixture::meta("bad")).unwrap();
-    assert_refused(&dir, &out, &bad, |e| matches!(e, AtlasError::BadValue { row: 1, column: "point_id", .. }));
+    assert_refused(&dir, &out, &bad, |e| {
+        matches!(
+            e,
+            AtlasError::BadValue {
+                row: 1,
+                column: "point_id",
+                ..
+            }
+        )
+    });
     let mut rows = mf_rows("bad", 1e-5, 5.0, 0.3, 5);
     rows[2].i = f64::NAN;
     fixture::write_part(&bad, &rows, &fixture::meta("bad")).unwrap();
-    assert_refused(&dir, &out, &bad, |e| matches!(e, AtlasError::BadValue { row: 2, column: "I", .. }));
+    assert_refused(&dir, &out, &bad, |e| {
+        matches!(
+            e,
+            AtlasError::BadValue {
+                row: 2,
+                column: "I",
+                ..
+            }
+        )
+    });
     // A file without the sweep metadata (e.g. written by hand with pyarrow).
     let b = fixture::batch(&mf_rows("bad", 1e-5, 5.0, 0.3, 5)).unwrap();
     let mut buf = Vec::new();
@@ -309,23 +446,38 @@ fn schema_violations_are_refused_with_the_column() {
     w.write(&b).unwrap();
     w.close().unwrap();
     fs::write(&bad, &buf).unwrap();
-    assert_refused(&dir, &out, &bad, |e| matches!(e, AtlasError::MissingSchemaVersion { .. }));
+    assert_refused(&dir, &out, &bad, |e| {
+        matches!(e, AtlasError::MissingSchemaVersion { .. })
+    });
     // A column of the wrong type / a missing column.
-    let schema = std::sync::Arc::new(arrow::datatypes::Schema::new(vec![arrow::datatypes::Field::new(
-        "point_id",
-        arrow::datatypes::DataType::Int64,
-        false,
-    )]));
-    let b = arrow::array::RecordBatch::try_new(schema.clone(), vec![std::sync::Arc::new(Int64Array::from(vec![1i64]))]).unwrap();
+    let schema = std::sync::Arc::new(arrow::datatypes::Schema::new(vec![
+        arrow::datatypes::Field::new("point_id", arrow::datatypes::DataType::Int64, false),
+    ]));
+    let b = arrow::array::RecordBatch::try_new(
+        schema.clone(),
+        vec![std::sync::Arc::new(Int64Array::from(vec![1i64]))],
+    )
+    .unwrap();
     let props = parquet::file::properties::WriterProperties::builder()
-        .set_key_value_metadata(Some(vec![parquet::file::metadata::KeyValue::new("sweep.schema_version".into(), "1".to_string())]))
+        .set_key_value_metadata(Some(vec![parquet::file::metadata::KeyValue::new(
+            "sweep.schema_version".into(),
+            "1".to_string(),
+        )]))
         .build();
     let mut buf = Vec::new();
     let mut w = parquet::arrow::ArrowWriter::try_new(&mut buf, schema, Some(props)).unwrap();
     w.write(&b).unwrap();
     w.close().unwrap();
     fs::write(&bad, &buf).unwrap();
-    assert_refused(&dir, &out, &bad, |e| matches!(e, AtlasError::ColumnType { column: "point_id", .. }));
+    assert_refused(&dir, &out, &bad, |e| {
+        matches!(
+            e,
+            AtlasError::ColumnType {
+                column: "point_id",
+                ..
+            }
+        )
+    });
 }
 
 #[test]
@@ -371,12 +523,26 @@ fn figures_and_index_are_written() {
     for p in [1e-7, 1e-5] {
         rows.extend(mf_rows("fig5-pressure", p, 5.0, 0.9, 7));
     }
-    fixture::write_part(&dir.join("p.parquet"), &rows, &fixture::meta("fig5-pressure")).unwrap();
+    fixture::write_part(
+        &dir.join("p.parquet"),
+        &rows,
+        &fixture::meta("fig5-pressure"),
+    )
+    .unwrap();
     // DEM points with error bars.
     let mut dem = Vec::new();
     for (k, i) in [0.01, 0.03, 0.1].into_iter().enumerate() {
         for b in [1.0, 3.5] {
-            let mut r = PartRow::ok("fig6-coating", "dem", 1e-5, b, 0.9, i, 0.3 + 0.02 * k as f64, 0.6);
+            let mut r = PartRow::ok(
+                "fig6-coating",
+                "dem",
+                1e-5,
+                b,
+                0.9,
+                i,
+                0.3 + 0.02 * k as f64,
+                0.6,
+            );
             r.mu_stderr = Some(0.01);
             r.phi_stderr = Some(0.002);
             r.steady = Some(true);
@@ -403,5 +569,8 @@ fn figures_and_index_are_written() {
     assert!(html.contains("figures/meanfield_vary-P_b5_dL0.9.png"));
     assert!(html.contains("fig6-coating"));
     let svg = fs::read_to_string(fig.join("dem_vary-b_P1e-5_dL0.9.svg")).unwrap();
-    assert!(svg.contains("b/B = 3.5"), "legend names the parameter values");
+    assert!(
+        svg.contains("b/B = 3.5"),
+        "legend names the parameter values"
+    );
 }

@@ -19,5 +19,6 @@ pub mod rng;
 pub mod stats;
 pub mod tribo;
 pub mod truth;
+pub mod validation;
 
 pub use error::{DiagnoseError, Result};

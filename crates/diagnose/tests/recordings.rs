@@ -37,8 +37,10 @@ fn bad_cell_names_row_and_column() {
         other => panic!("expected BadCell, got {other:?}"),
     }
     // Physical range: phi must lie in (0, 1).
-    let text = curve_rows(14).replacen(",0.01,0.002\n", ",0.01,0.002\n", 1).replace("0,3,0.01,0.002\n1000,0.0015,", "0,3,0.01,0.002\n1000,0.0015,0.4,1.2,0,3,0.01,0.002\n1000,0.0015,");
-    let p = write(dir.path(), "phi.csv", &text);
+    let mut lines: Vec<String> = curve_rows(14).lines().map(String::from).collect();
+    let cells: Vec<&str> = lines[2].split(',').collect();
+    lines[2] = format!("{},{},{},1.2,{}", cells[0], cells[1], cells[2], cells[4..].join(","));
+    let p = write(dir.path(), "phi.csv", &(lines.join("\n") + "\n"));
     let err = recordings::read(&p, false).unwrap_err();
     let msg = err.to_string();
     assert!(msg.contains("row 2") && msg.contains("`phi`"), "{msg}");

@@ -140,13 +140,13 @@ fn bad_input_names_file_line_column_and_key() {
         (&BASE.replace("  delta_L: [0.5, 0.9, 1.5]\n", ""), "t.yaml:4:3: missing key `grid.delta_L`"),
         ("models: [meanfield]\n", "t.yaml:1:1: missing key `name`"),
         // wrong types
-        (&BASE.replace("[1.0, 3.5, 5.0]", "[1.0, thick, 5.0]"), "t.yaml:5:21: `grid.b_tilde`: expected a number, found string \"thick\""),
+        (&BASE.replace("[1.0, 3.5, 5.0]", "[1.0, thick, 5.0]"), "t.yaml:5:18: `grid.b_tilde`: expected a number, found string \"thick\""),
         (&BASE.replace("name: t", "name: [t]"), "t.yaml:1:7: `name`: expected a string"),
         (&BASE.replace("{logspace: [-4, 0, 41]}", "{logspace: [-4, 0]}"), "`grid.I.logspace`: expected a list of three items"),
         // empty axes, bad counts
         (&BASE.replace("[1.0, 3.5, 5.0]", "[]"), "t.yaml:5:12: `grid.b_tilde`: empty"),
         (&BASE.replace("[meanfield, meanfield_ext]", "[]"), "t.yaml:2:9: `models`: empty"),
-        (&BASE.replace("[-4, 0, 41]", "[-4, 0, 0]"), "t.yaml:7:23: `grid.I.logspace`: n = 0 must be an integer >= 1"),
+        (&BASE.replace("[-4, 0, 41]", "[-4, 0, 0]"), "t.yaml:7:25: `grid.I.logspace`: n = 0 must be an integer >= 1"),
         (&BASE.replace("[-4, 0, 41]", "[-4, 0, 2.5]"), "`grid.I.logspace`: n = 2.5 must be an integer >= 1"),
         // NaN and infinities
         (&BASE.replace("[0.5, 0.9, 1.5]", "[0.5, .nan]"), "t.yaml:6:18: `grid.delta_L` = NaN: not a finite number"),
@@ -154,10 +154,10 @@ fn bad_input_names_file_line_column_and_key() {
         (&BASE.replace("output:", "physics: {mu_dry: -.inf}\noutput:"), "`physics.mu_dry` = -inf: not a finite number"),
         // physical ranges
         (&BASE.replace("{logspace: [-7, -3, 5]}", "[0.0]"), "t.yaml:4:18: `grid.P_over_Pstar` = 0: P/P* must be > 0"),
-        (&BASE.replace("[1.0, 3.5, 5.0]", "[1.0, -2]"), "t.yaml:5:19: `grid.b_tilde` = -2: b_tilde must be >= 0"),
+        (&BASE.replace("[1.0, 3.5, 5.0]", "[1.0, -2]"), "t.yaml:5:18: `grid.b_tilde` = -2: b_tilde must be >= 0"),
         (&BASE.replace("[0.5, 0.9, 1.5]", "[0]"), "`grid.delta_L` = 0: delta_L must be > 0"),
         (&BASE.replace("{logspace: [-4, 0, 41]}", "{linspace: [-1, 1, 3]}"), "`grid.I` = -1: the inertial number I must be > 0"),
-        (&BASE.replace("output:", "physics: {mu_dry: 0.5, mu_lub_inf: 0.5}\noutput:"), "t.yaml:8:35: `physics.mu_lub_inf` = 0.5: must be < mu_dry = 0.5"),
+        (&BASE.replace("output:", "physics: {mu_dry: 0.5, mu_lub_inf: 0.5}\noutput:"), "t.yaml:8:36: `physics.mu_lub_inf` = 0.5: must be < mu_dry = 0.5"),
         (&BASE.replace("output:", "physics: {mu_lub_inf: -0.1}\noutput:"), "`physics.mu_lub_inf` = -0.1: mu_lub_inf must be >= 0"),
         (&BASE.replace("[1.0, 3.5, 5.0]", "[1.0, 1.0]"), "t.yaml:5:18: `grid.b_tilde`: value 1 appears twice"),
         // model names
@@ -171,10 +171,15 @@ fn bad_input_names_file_line_column_and_key() {
         ("name: t\ngrid: [\n", "t.yaml:3:1: YAML syntax error"),
         ("name: t\nname: u\n", "t.yaml:2:1: YAML syntax error: duplicated key"),
     ];
+    let mut bad = Vec::new();
     for (text, want) in cases {
-        let err = parse(text).expect_err(want).to_string();
-        assert!(err.contains(want), "for input\n{text}\n  got: {err}\n want: {want}");
+        match parse(text) {
+            Ok(_) => bad.push(format!("accepted, want: {want}")),
+            Err(e) if !e.to_string().contains(want) => bad.push(format!("  got: {e}\n want: {want}")),
+            Err(_) => {}
+        }
     }
+    assert!(bad.is_empty(), "{}", bad.join("\n"));
     // dem keys are ignored (not even validated) without the dem model.
     parse(&BASE.replace("output:", "dem: {whatever: 1}\noutput:")).unwrap();
 }

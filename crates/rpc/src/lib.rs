@@ -36,7 +36,7 @@ pub enum RpcError {
     #[error("transport: {0}")]
     Transport(#[from] tonic::transport::Error),
     /// A call returned an error status.
-    #[error("{}: {}", .0.code(), .0.message())]
+    #[error("{:?}: {}", .0.code(), .0.message())]
     Status(#[from] tonic::Status),
     /// The grid was refused.
     #[error(transparent)]

@@ -26,8 +26,12 @@ pub struct WorkerConfig {
     pub target_lease: Duration,
     /// Reported to the coordinator.
     pub hostname: String,
-    /// Keep trying to reach the coordinator this long at start.
+    /// Keep trying to reach the coordinator this long (at start, and when it goes away: a
+    /// restarted coordinator on the same address is picked up again).
     pub connect_patience: Duration,
+    /// Fault injection for tests and demonstrations: hold each evaluated lease this long
+    /// (heartbeats continue) before completing it. Zero in normal use.
+    pub hold: Duration,
 }
 
 impl WorkerConfig {
@@ -43,6 +47,7 @@ impl WorkerConfig {
             target_lease: Duration::from_millis(200),
             hostname: std::env::var("HOSTNAME").unwrap_or_else(|_| "localhost".into()),
             connect_patience: Duration::from_secs(30),
+            hold: Duration::ZERO,
         }
     }
 }
@@ -139,15 +144,44 @@ fn evaluate(prep: &Prepared, ranges: &[(u64, u64)], slots: usize) -> (Vec<(u64, 
     (results, panicked)
 }
 
+fn transient(s: &tonic::Status) -> bool {
+    matches!(
+        s.code(),
+        tonic::Code::Unavailable | tonic::Code::Unknown | tonic::Code::Cancelled | tonic::Code::DeadlineExceeded
+    )
+}
+
+/// Retries a call while the coordinator is unreachable, up to `patience`.
+async fn retry<T, F, Fut>(patience: Duration, mut f: F) -> Result<T, tonic::Status>
+where
+    F: FnMut() -> Fut,
+    Fut: std::future::Future<Output = Result<tonic::Response<T>, tonic::Status>>,
+{
+    let t0 = Instant::now();
+    loop {
+        match f().await {
+            Ok(r) => return Ok(r.into_inner()),
+            Err(e) if transient(&e) && t0.elapsed() < patience => {
+                tracing::warn!("coordinator unreachable ({}); retrying", e.message());
+                tokio::time::sleep(Duration::from_millis(200)).await;
+            }
+            Err(e) => return Err(e),
+        }
+    }
+}
+
 async fn register(client: &mut Client, cfg: &WorkerConfig) -> Result<pb::RegisterWorkerResponse, RpcError> {
-    Ok(client
-        .register_worker(pb::RegisterWorkerRequest {
-            hostname: cfg.hostname.clone(),
-            slots: cfg.slots,
-            code_version: env!("CARGO_PKG_VERSION").to_string(),
-        })
-        .await?
-        .into_inner())
+    let req = pb::RegisterWorkerRequest {
+        hostname: cfg.hostname.clone(),
+        slots: cfg.slots,
+        code_version: env!("CARGO_PKG_VERSION").to_string(),
+    };
+    Ok(retry(cfg.connect_patience, || {
+        let mut c = client.clone();
+        let r = req.clone();
+        async move { c.register_worker(r).await }
+    })
+    .await?)
 }
 
 /// Runs until the coordinator says it is shutting down or `stop` turns true. On `stop` the
@@ -198,15 +232,19 @@ pub async fn run_worker(cfg: WorkerConfig, mut stop: watch::Receiver<bool>) -> R
             break Ok(());
         }
         let wid = worker_id.lock().map(|w| w.clone()).unwrap_or_default();
-        let lease = match client
-            .lease(pb::LeaseRequest {
-                worker_id: wid.clone(),
-                max_points: per_slot.saturating_mul(slots),
-                slots,
-            })
-            .await
+        let lreq = pb::LeaseRequest {
+            worker_id: wid.clone(),
+            max_points: per_slot.saturating_mul(slots),
+            slots,
+        };
+        let lease = match retry(cfg.connect_patience, || {
+            let mut c = client.clone();
+            let r = lreq.clone();
+            async move { c.lease(r).await }
+        })
+        .await
         {
-            Ok(l) => l.into_inner(),
+            Ok(l) => l,
             Err(e) => break Err(RpcError::from(e)),
         };
         if lease.shutdown {
@@ -283,6 +321,12 @@ pub async fn run_worker(cfg: WorkerConfig, mut stop: watch::Receiver<bool>) -> R
                 let want = (cfg.target_lease.as_secs_f64() / per_point.max(1e-9)) as u64;
                 per_slot = want.clamp(1, cfg.max_points_per_slot as u64) as u32;
                 stats.points += results.len() as u64;
+                if !cfg.hold.is_zero() {
+                    tokio::select! {
+                        _ = tokio::time::sleep(cfg.hold) => {}
+                        _ = stop.changed() => {}
+                    }
+                }
                 if !results.is_empty() {
                     let req = pb::CompleteRequest {
                         worker_id: wid.clone(),
@@ -290,8 +334,20 @@ pub async fn run_worker(cfg: WorkerConfig, mut stop: watch::Receiver<bool>) -> R
                         sweep_id: lease.sweep_id.clone(),
                         results: Some(encode_results(&results)),
                     };
-                    if let Err(e) = client.complete(req).await {
-                        break Err(e.into());
+                    // Sweep ids are content addresses, so a coordinator restarted with the same
+                    // grid still accepts these (first result wins; duplicates are dropped).
+                    match retry(cfg.connect_patience, || {
+                        let mut c = client.clone();
+                        let r = req.clone();
+                        async move { c.complete(r).await }
+                    })
+                    .await
+                    {
+                        Ok(_) => {}
+                        Err(e) if e.code() == tonic::Code::NotFound => {
+                            tracing::warn!("results dropped: {}", e.message());
+                        }
+                        Err(e) => break Err(e.into()),
                     }
                 }
                 if !panicked.is_empty() {

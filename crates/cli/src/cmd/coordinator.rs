@@ -113,8 +113,8 @@ pub fn run(args: CoordinatorArgs) -> anyhow::Result<ExitCode> {
         let mut code = ExitCode::SUCCESS;
         for s in &st.sweeps {
             eprintln!(
-                "sweep {} ({}): {}/{} done, {} failed, results in {}",
-                s.name, s.sweep_id, s.done, s.total, s.failed, s.out_dir
+                "sweep {} ({}): {}/{} done ({} already on disk at start), {} failed, {} leases lost and re-queued, results in {}",
+                s.name, s.sweep_id, s.done, s.total, s.already_done, s.failed, s.lost_leases, s.out_dir
             );
             if !(s.finished && s.failed == 0) {
                 code = ExitCode::FAILURE;

@@ -24,6 +24,13 @@ pub struct WorkerArgs {
     /// Keep trying to reach the coordinator this many seconds at start.
     #[arg(long, default_value_t = 60)]
     pub patience_s: u64,
+    /// Largest lease per slot in points (leases are sized to ~0.2 s of work within this).
+    #[arg(long, default_value_t = 8192)]
+    pub max_points_per_slot: u32,
+    /// Fault injection (tests, demonstrations): hold each lease this many ms before
+    /// completing it, heartbeating meanwhile.
+    #[arg(long, default_value_t = 0, hide = true)]
+    pub hold_ms: u64,
 }
 
 pub fn run(args: WorkerArgs) -> anyhow::Result<ExitCode> {
@@ -36,6 +43,8 @@ pub fn run(args: WorkerArgs) -> anyhow::Result<ExitCode> {
         .unwrap_or_else(|| std::thread::available_parallelism().map(|n| n.get() as u32).unwrap_or(1))
         .max(1);
     cfg.connect_patience = Duration::from_secs(args.patience_s);
+    cfg.hold = Duration::from_millis(args.hold_ms);
+    cfg.max_points_per_slot = args.max_points_per_slot.max(1);
     let rt = runtime()?;
     rt.block_on(async move {
         let (stop_tx, stop_rx) = tokio::sync::watch::channel(false);

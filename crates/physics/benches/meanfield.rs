@@ -1,0 +1,90 @@
+//! Point evaluations per second of the basic and extended mean-field models (one core).
+//! Run: `cargo bench -p sweep-physics --bench meanfield`; criterion prints `thrpt` in elem/s,
+//! i.e. evaluations per second. Targets (issue 2): ≥ 1e7 basic, ≥ 1e5 extended.
+
+use std::hint::black_box;
+
+use criterion::{criterion_group, criterion_main, Criterion, Throughput};
+use sweep_physics::*;
+
+fn i_values(n: usize) -> Vec<f64> {
+    (0..n).map(|k| 10f64.powf(-3.0 + 3.0 * k as f64 / (n - 1) as f64)).collect()
+}
+
+fn table_closure() -> Closure {
+    let d = Closure::paper_default();
+    let rows = (0..=20)
+        .map(|k| {
+            let mu = 0.6 * k as f64 / 20.0;
+            let p = d.at(mu);
+            ClosureRow { mu_p: mu, mu_c: p.mu_c, mu_d: p.mu_d, i0: p.i0, phi_c: p.phi_c, phi_m: p.phi_m }
+        })
+        .collect();
+    Closure::from_rows(rows).unwrap()
+}
+
+fn bench(c: &mut Criterion) {
+    let law = FrictionLaw::model(0.9).unwrap();
+    let basic = MeanField::new(law, Closure::paper_default());
+    let tabled = MeanField::new(law, table_closure());
+    let ext = ExtendedMeanField::new(basic.clone(), ContactDistribution::default()).unwrap();
+    let ext_sharp = ExtendedMeanField::new(
+        MeanField::new(FrictionLaw::model(0.1).unwrap(), Closure::paper_default()),
+        ContactDistribution::default(),
+    )
+    .unwrap();
+
+    let is = i_values(1024);
+    let mut g = c.benchmark_group("meanfield");
+    g.throughput(Throughput::Elements(is.len() as u64));
+    g.bench_function("basic_eval", |b| {
+        b.iter(|| {
+            let mut acc = 0.0;
+            for &i in &is {
+                let p = basic.eval(black_box(i), black_box(1e-5), black_box(5.0)).unwrap();
+                acc += p.mu + p.phi;
+            }
+            acc
+        })
+    });
+    g.bench_function("basic_eval_table_closure", |b| {
+        b.iter(|| {
+            let mut acc = 0.0;
+            for &i in &is {
+                let p = tabled.eval(black_box(i), black_box(1e-5), black_box(5.0)).unwrap();
+                acc += p.mu + p.phi;
+            }
+            acc
+        })
+    });
+    g.bench_function("friction_law_mu_p", |b| {
+        b.iter(|| {
+            let mut acc = 0.0;
+            for &i in &is {
+                acc += law.mu_p(black_box(i * 300.0), black_box(5.0));
+            }
+            acc
+        })
+    });
+    g.finish();
+
+    let is = i_values(64);
+    let mut g = c.benchmark_group("meanfield_ext");
+    g.throughput(Throughput::Elements(is.len() as u64));
+    for (name, model) in [("ext_eval_dl0.9", &ext), ("ext_eval_dl0.1", &ext_sharp)] {
+        g.bench_function(name, |b| {
+            b.iter(|| {
+                let mut acc = 0.0;
+                for &i in &is {
+                    let p = model.eval(black_box(i), black_box(1e-5), black_box(5.0)).unwrap();
+                    acc += p.mu + p.phi;
+                }
+                acc
+            })
+        });
+    }
+    g.finish();
+}
+
+criterion_group!(benches, bench);
+criterion_main!(benches);
