@@ -7,6 +7,8 @@
 //! cargo run -p sweep-atlas --example mf_fixture -- probe MODEL P_over_Pstar b_tilde delta_L I
 //!     prints `mu phi mu_p_eff` (17 significant digits) straight from sweep-physics, the
 //!     reference the Python reader test compares the atlas with
+//! cargo run -p sweep-atlas --example mf_fixture -- atlas DIR
+//!     the library call behind `sweep atlas DIR` (for developing the figures without the CLI)
 //! ```
 //! Only for tests and for developing before the orchestration writes results; real atlases come
 //! from `sweep submit`.
@@ -97,7 +99,22 @@ fn main() -> ExitCode {
                 Err(e) => Err(format!("bad number: {e}")),
             }
         }
-        _ => Err("usage: mf_fixture write DIR [MODEL] | probe MODEL P b dL I".into()),
+        Some("atlas") if args.len() == 2 => sweep_atlas::build(&sweep_atlas::AtlasOptions {
+            results_dir: args[1].clone().into(),
+            out_dir: None,
+            figures: true,
+            incremental: true,
+        })
+        .map(|r| {
+            println!(
+                "{} ({} rows, {} figures)",
+                r.atlas_path.display(),
+                r.rows,
+                r.figures.len()
+            )
+        })
+        .map_err(|e| e.to_string()),
+        _ => Err("usage: mf_fixture write DIR [MODEL] | probe MODEL P b dL I | atlas DIR".into()),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

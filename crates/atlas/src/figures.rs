@@ -22,7 +22,9 @@ use crate::error::AtlasError;
 static FONT: &[u8] = include_bytes!("../assets/DejaVuSans.ttf");
 static REGISTER: Once = Once::new();
 
-fn register_font() {
+/// Register the vendored DejaVu Sans as plotters' `sans-serif` (idempotent). Called by
+/// [`render_all`]; other crates drawing with plotters' `ab_glyph` backend may call it too.
+pub fn register_font() {
     REGISTER.call_once(|| {
         // The font is compiled in and known to parse; a failure would only leave text undrawn.
         let _ = plotters::style::register_font("sans-serif", FontStyle::Normal, FONT);
@@ -221,14 +223,50 @@ pub fn fmt_num(v: f64) -> String {
     }
 }
 
-/// Tick label on a log axis: only powers of ten are labelled.
+/// Tick label on a log axis: `10ⁿ` for powers of ten, the number otherwise.
 fn fmt_log_tick(v: f64) -> String {
     let l = v.log10();
-    if (l - l.round()).abs() < 1e-6 {
+    if (l - l.round()).abs() < 1e-9 {
         format!("10{}", superscript(l.round() as i32))
     } else {
-        String::new()
+        fmt_num(v)
     }
+}
+
+/// A tick as a plain decimal (shortest representation of the value rounded to 12 digits).
+fn fmt_plain(v: f64) -> String {
+    let r: f64 = format!("{v:.12e}").parse().unwrap_or(v);
+    format!("{r}")
+}
+
+/// Ticks of a log axis over [lo, hi]: labelled (bold) ticks at the powers of ten, plus 2× and 5×
+/// when fewer than three decades fall inside; light grid lines at 1…9 × 10ⁿ.
+fn log_ticks(lo: f64, hi: f64) -> (Vec<f64>, Vec<f64>) {
+    let (n0, n1) = (lo.log10().floor() as i32, hi.log10().ceil() as i32);
+    let inside = |v: f64| v >= lo * (1.0 - 1e-12) && v <= hi * (1.0 + 1e-12);
+    let mut light = Vec::new();
+    let mut decades = Vec::new();
+    let mut extra = Vec::new();
+    for n in n0..=n1 {
+        let d = 10f64.powi(n);
+        for k in 1..10 {
+            let v = k as f64 * d;
+            if inside(v) {
+                light.push(v);
+                match k {
+                    1 => decades.push(v),
+                    2 | 5 => extra.push(v),
+                    _ => {}
+                }
+            }
+        }
+    }
+    let mut bold = decades.clone();
+    if decades.len() < 3 {
+        bold.extend(extra);
+        bold.sort_by(f64::total_cmp);
+    }
+    (bold, light)
 }
 
 /// Viridis (matplotlib's perceptually uniform map), sampled on [0, 0.9] so the last colour is
@@ -383,6 +421,9 @@ fn draw_panel<DB: DrawingBackend>(
     scale: f64,
 ) -> DrawResult {
     let all: Vec<&Series> = data.iter().chain(refs.iter()).collect();
+    let (bold, light) = log_ticks(x_range.0, x_range.1);
+    // Narrow ranges carry 2× and 5× ticks: label them all as decimals, not a mix of notations.
+    let plain_ticks = bold.len() > 3 && x_range.0 >= 1e-4 && x_range.1 < 1e4;
     let (y0, y1) = bounds(&all, true);
     let px = |v: f64| (v * scale).round() as i32;
     let mut chart = ChartBuilder::on(area)
@@ -392,7 +433,13 @@ fn draw_panel<DB: DrawingBackend>(
         .margin_bottom(px(2.0))
         .x_label_area_size(px(64.0))
         .y_label_area_size(px(70.0))
-        .build_cartesian_2d((x_range.0..x_range.1).log_scale(), y0..y1)
+        .build_cartesian_2d(
+            (x_range.0..x_range.1)
+                .log_scale()
+                .with_key_points(bold)
+                .with_light_points(light),
+            y0..y1,
+        )
         .map_err(|e| e.to_string())?;
     let label_font = ("sans-serif", px(17.0)).into_font();
     let desc_font = ("sans-serif", px(21.0)).into_font();
@@ -400,9 +447,14 @@ fn draw_panel<DB: DrawingBackend>(
         .configure_mesh()
         .x_desc("I")
         .y_desc(y_desc)
-        .x_label_formatter(&|v| fmt_log_tick(*v))
+        .x_label_formatter(&|v| {
+            if plain_ticks {
+                fmt_plain(*v)
+            } else {
+                fmt_log_tick(*v)
+            }
+        })
         .y_label_formatter(&|v| format!("{v:.2}"))
-        .x_labels(20)
         .y_labels(7)
         .label_style(label_font)
         .axis_desc_style(desc_font)
@@ -672,6 +724,14 @@ mod tests {
         assert_eq!(fmt_num(5.0), "5");
         assert_eq!(fmt_num(1e5), "10⁵");
         assert_eq!(fmt_log_tick(1e-3), "10⁻³");
-        assert_eq!(fmt_log_tick(2e-3), "");
+        assert_eq!(fmt_log_tick(2e-3), "2×10⁻³");
+        assert_eq!(fmt_log_tick(0.05), "0.05");
+        assert_eq!(fmt_plain(5.0 * 1e-3), "0.005");
+        assert_eq!(fmt_plain(3.0 * 0.1), "0.3");
+        let (bold, light) = log_ticks(0.0025, 0.35);
+        assert_eq!(bold.len(), 6, "{bold:?}"); // 0.005 0.01 0.02 0.05 0.1 0.2
+        assert_eq!(light.len(), 7 + 9 + 3); // 3e-3..9e-3, 1e-2..9e-2, 0.1 0.2 0.3
+        let (bold, _) = log_ticks(1e-4, 1.0);
+        assert_eq!(bold.len(), 5);
     }
 }

@@ -29,7 +29,11 @@ const LEASE_TTL_MS: u64 = 1500;
 const HOLD_MS: u64 = 1200;
 
 fn free_port() -> u16 {
-    TcpListener::bind("127.0.0.1:0").unwrap().local_addr().unwrap().port()
+    TcpListener::bind("127.0.0.1:0")
+        .unwrap()
+        .local_addr()
+        .unwrap()
+        .port()
 }
 
 struct Proc {
@@ -70,29 +74,57 @@ fn coordinator(port: u16, grid: &Path, out: &Path, log: &Path) -> Proc {
         .arg(grid)
         .arg("--out")
         .arg(out)
-        .args(["--lease-ttl-ms", &LEASE_TTL_MS.to_string(), "--flush-ms", "200", "--exit-when-done"])
+        .args([
+            "--lease-ttl-ms",
+            &LEASE_TTL_MS.to_string(),
+            "--flush-ms",
+            "200",
+            "--exit-when-done",
+        ])
         .stdout(Stdio::null())
         .stderr(std::fs::File::create(log).unwrap())
         .spawn()
         .expect("start sweep coordinator");
-    Proc { name: "coordinator".into(), child }
+    Proc {
+        name: "coordinator".into(),
+        child,
+    }
 }
 
 fn worker(k: usize, port: u16, log_dir: &Path) -> Proc {
     let child = Command::new(SWEEP)
-        .args(["worker", "--coordinator", &format!("http://127.0.0.1:{port}")])
-        .args(["--slots", "1", "--patience-s", "30", "--hold-ms", &HOLD_MS.to_string()])
+        .args([
+            "worker",
+            "--coordinator",
+            &format!("http://127.0.0.1:{port}"),
+        ])
+        .args([
+            "--slots",
+            "1",
+            "--patience-s",
+            "30",
+            "--hold-ms",
+            &HOLD_MS.to_string(),
+        ])
         .stdout(Stdio::null())
         .stderr(std::fs::File::create(log_dir.join(format!("worker{k}.log"))).unwrap())
         .spawn()
         .expect("start sweep worker");
-    Proc { name: format!("worker{k}"), child }
+    Proc {
+        name: format!("worker{k}"),
+        child,
+    }
 }
 
 /// `sweep status --json` of the coordinator, or None while it is unreachable.
 fn status(port: u16) -> Option<serde_json::Value> {
     let out = Command::new(SWEEP)
-        .args(["status", "--json", "--coordinator", &format!("http://127.0.0.1:{port}")])
+        .args([
+            "status",
+            "--json",
+            "--coordinator",
+            &format!("http://127.0.0.1:{port}"),
+        ])
         .output()
         .ok()?;
     if !out.status.success() {
@@ -108,7 +140,10 @@ fn sweep_field(st: &serde_json::Value, key: &str) -> u64 {
 fn wait_for(what: &str, timeout: Duration, mut f: impl FnMut() -> bool) {
     let start = Instant::now();
     while !f() {
-        assert!(start.elapsed() < timeout, "timed out after {timeout:?} waiting for {what}");
+        assert!(
+            start.elapsed() < timeout,
+            "timed out after {timeout:?} waiting for {what}"
+        );
         std::thread::sleep(Duration::from_millis(100));
     }
 }
@@ -119,7 +154,11 @@ fn logs(dir: &Path) -> String {
         let p = e.unwrap().path();
         if p.extension().is_some_and(|x| x == "log") {
             s += &format!("--- {}\n", p.display());
-            for l in BufReader::new(std::fs::File::open(&p).unwrap()).lines().map_while(Result::ok).take(40) {
+            for l in BufReader::new(std::fs::File::open(&p).unwrap())
+                .lines()
+                .map_while(Result::ok)
+                .take(40)
+            {
                 s += &l;
                 s.push('\n');
             }
@@ -175,15 +214,33 @@ fn every_point_exactly_once_through_kills_freezes_and_a_coordinator_restart() {
     //    restart it on the same address: it reconciles with the part files, the workers
     //    reconnect, and the sweep finishes.
     coord.signal(libc::SIGKILL);
-    coord.wait_timeout(Duration::from_secs(5)).expect("coordinator killed");
+    coord
+        .wait_timeout(Duration::from_secs(5))
+        .expect("coordinator killed");
     let on_disk = count_rows(&out);
-    assert!(on_disk < total, "points must remain after the restart ({on_disk} on disk)");
+    assert!(
+        on_disk < total,
+        "points must remain after the restart ({on_disk} on disk)"
+    );
     let mut coord = coordinator(port, &grid_path, &out, &dir.path().join("coordinator2.log"));
     let status2 = coord.wait_timeout(Duration::from_secs(45));
-    let status2 = status2.unwrap_or_else(|| panic!("the restarted coordinator did not finish\n{}", logs(dir.path())));
-    assert!(status2.success(), "restarted coordinator: {status2}\n{}", logs(dir.path()));
+    let status2 = status2.unwrap_or_else(|| {
+        panic!(
+            "the restarted coordinator did not finish\n{}",
+            logs(dir.path())
+        )
+    });
+    assert!(
+        status2.success(),
+        "restarted coordinator: {status2}\n{}",
+        logs(dir.path())
+    );
     for w in &mut workers[1..] {
-        assert!(w.wait_timeout(Duration::from_secs(10)).is_some(), "{} did not exit after the sweep", w.name);
+        assert!(
+            w.wait_timeout(Duration::from_secs(10)).is_some(),
+            "{} did not exit after the sweep",
+            w.name
+        );
     }
 
     // Every point exactly once, with the id the grid gives it.
@@ -195,16 +252,33 @@ fn every_point_exactly_once_through_kills_freezes_and_a_coordinator_restart() {
         for r in 0..k.point_id.len() {
             rows += 1;
             let p = grid
-                .find(k.model[r], k.p_over_pstar[r], k.b_tilde[r], k.delta_l[r], k.i[r])
+                .find(
+                    k.model[r],
+                    k.p_over_pstar[r],
+                    k.b_tilde[r],
+                    k.delta_l[r],
+                    k.i[r],
+                )
                 .expect("a row outside the grid");
             assert_eq!(grid.point_id(&p).0, k.point_id[r], "row with a foreign id");
-            assert!(!seen[p.index as usize], "point {} is in the results twice", p.index);
+            assert!(
+                !seen[p.index as usize],
+                "point {} is in the results twice",
+                p.index
+            );
             seen[p.index as usize] = true;
         }
     }
-    assert_eq!(rows, total, "every point exactly once: {rows} rows for {total} points");
+    assert_eq!(
+        rows, total,
+        "every point exactly once: {rows} rows for {total} points"
+    );
     assert!(seen.iter().all(|&s| s));
-    assert!(t0.elapsed() < Duration::from_secs(60), "took {:?}", t0.elapsed());
+    assert!(
+        t0.elapsed() < Duration::from_secs(60),
+        "took {:?}",
+        t0.elapsed()
+    );
 }
 
 fn count_rows(out: &Path) -> u64 {

@@ -190,7 +190,11 @@ fn embedded_submit_resume_and_growth() {
     let e = stderr(&o);
     assert!(e.contains(&format!("warning: {}: corrupt or unreadable results file", victim.display())), "{e}");
     assert!(e.contains(&format!("({lost} computed now, {} already on disk)", 640 - lost)), "{e}");
-    std::fs::remove_file(victim).unwrap();
+    // Part names hash the ids in the order they were written: the recomputed part may have
+    // replaced the corrupt file (same order) or sit beside it (other order).
+    if sweep_store::read_keys(victim).is_err() {
+        std::fs::remove_file(victim).unwrap();
+    }
     assert_exactly_once(&g, &out);
 }
 

@@ -10,6 +10,10 @@
 //!
 //! Units are SI throughout. See `docs/dem.md` for the model, the choices and the validation.
 
+// Index loops over the three Cartesian axes and over histogram bins read better than iterator
+// chains in this numerical code; the rayon phase closures take tuples of split borrows.
+#![allow(clippy::needless_range_loop, clippy::type_complexity)]
+
 pub mod contact;
 pub mod engine;
 pub mod error;

@@ -790,7 +790,7 @@ fn run_shear<F: ContactFriction>(
         }
         let mut hist = None;
         let (mut mu_p_sum, mut mu_p_n) = (0u128, 0u64);
-        if n_sample % 5 == 0 {
+        if n_sample.is_multiple_of(5) {
             let mut hb = Box::new([0u64; HIST_BINS + 2]);
             eng.for_each_contact(|c| {
                 if c.kinds[0] != Kind::Mobile || c.kinds[1] != Kind::Mobile {

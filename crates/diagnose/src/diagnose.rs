@@ -132,11 +132,19 @@ pub struct Diagnosis {
 /// AICc for χ² = −2 ln L + const, `k` parameters, `n` residuals.
 pub fn aicc(chi2: f64, k: usize, n: usize) -> f64 {
     let (k, n) = (k as f64, n as f64);
-    chi2 + 2.0 * k + if n - k - 1.0 > 0.0 { 2.0 * k * (k + 1.0) / (n - k - 1.0) } else { f64::INFINITY }
+    chi2 + 2.0 * k
+        + if n - k - 1.0 > 0.0 {
+            2.0 * k * (k + 1.0) / (n - k - 1.0)
+        } else {
+            f64::INFINITY
+        }
 }
 
 fn opts(max_iter: usize) -> LmOptions {
-    LmOptions { max_iter, ftol: 1e-10 }
+    LmOptions {
+        max_iter,
+        ftol: 1e-10,
+    }
 }
 
 /// Fits the base model on `idx` from several starts (or one warm start).
@@ -174,7 +182,14 @@ pub fn fit_base(pb: &dyn Problem, idx: &[usize], warm: Option<&[f64]>) -> Result
 
 /// Fits base + candidate `m` on `idx`, from the base optimum and several starts of the extra
 /// parameter (or one warm start).
-pub fn fit_mech(pb: &dyn Problem, m: usize, cand: &Candidate, base_theta: &[f64], idx: &[usize], warm: Option<&[f64]>) -> Result<FitResult> {
+pub fn fit_mech(
+    pb: &dyn Problem,
+    m: usize,
+    cand: &Candidate,
+    base_theta: &[f64],
+    idx: &[usize],
+    warm: Option<&[f64]>,
+) -> Result<FitResult> {
     let mut specs = pb.base_specs();
     specs.push(cand.spec.clone());
     let f = |t: &[f64]| pb.residuals(t, Some(m), idx);
@@ -198,7 +213,12 @@ pub fn fit_mech(pb: &dyn Problem, m: usize, cand: &Candidate, base_theta: &[f64]
 }
 
 /// Held-out residuals over all folds for the base model (`mech` None) or a candidate.
-fn cross_validate(pb: &dyn Problem, folds: &[(String, Vec<usize>)], mech: Option<(usize, &Candidate)>, full_theta: &[f64]) -> Result<f64> {
+fn cross_validate(
+    pb: &dyn Problem,
+    folds: &[(String, Vec<usize>)],
+    mech: Option<(usize, &Candidate)>,
+    full_theta: &[f64],
+) -> Result<f64> {
     let n = pb.n_points();
     let mut ss = 0.0;
     let mut cnt = 0usize;
@@ -210,13 +230,24 @@ fn cross_validate(pb: &dyn Problem, folds: &[(String, Vec<usize>)], mech: Option
         let train: Vec<usize> = (0..n).filter(|k| !is_held[*k]).collect();
         let fr = match mech {
             None => fit_base(pb, &train, Some(full_theta))?,
-            Some((m, c)) => fit_mech(pb, m, c, &full_theta[..full_theta.len() - 1], &train, Some(full_theta))?,
+            Some((m, c)) => fit_mech(
+                pb,
+                m,
+                c,
+                &full_theta[..full_theta.len() - 1],
+                &train,
+                Some(full_theta),
+            )?,
         };
         let r = pb.residuals(&fr.theta, mech.map(|(m, _)| m), held)?;
         ss += r.iter().map(|v| v * v).sum::<f64>();
         cnt += r.len();
     }
-    Ok(if cnt > 0 { (ss / cnt as f64).sqrt() } else { f64::NAN })
+    Ok(if cnt > 0 {
+        (ss / cnt as f64).sqrt()
+    } else {
+        f64::NAN
+    })
 }
 
 fn params_map(names: &[ParamSpec], fr: &FitResult) -> BTreeMap<String, ParamValue> {
@@ -245,7 +276,12 @@ fn reported_interval(c: &Candidate, x: f64, se: f64) -> (f64, [f64; 2]) {
 
 /// Profile-likelihood 95 % interval of the internal parameter of candidate `m`: the set where
 /// χ²(x) − χ²_min ≤ 3.84 with all base parameters refitted at each x.
-pub fn profile_interval(pb: &dyn Problem, m: usize, c: &Candidate, fr: &FitResult) -> Result<[f64; 2]> {
+pub fn profile_interval(
+    pb: &dyn Problem,
+    m: usize,
+    c: &Candidate,
+    fr: &FitResult,
+) -> Result<[f64; 2]> {
     let p = fr.theta.len() - 1;
     let all: Vec<usize> = (0..pb.n_points()).collect();
     let specs = pb.base_specs();
@@ -301,8 +337,11 @@ pub fn profile_interval(pb: &dyn Problem, m: usize, c: &Candidate, fr: &FitResul
     Ok(out)
 }
 
+/// Turns the residuals of a fit (θ, accepted candidate) into mismatch rows.
+pub type Locator<'a> = &'a dyn Fn(&[f64], Option<usize>, &[f64]) -> Result<Vec<MismatchRow>>;
+
 /// Runs the whole loop. `locate` turns residuals of a fit into mismatch rows.
-pub fn run(pb: &dyn Problem, locate: &dyn Fn(&[f64], Option<usize>, &[f64]) -> Result<Vec<MismatchRow>>, profile: bool) -> Result<Diagnosis> {
+pub fn run(pb: &dyn Problem, locate: Locator<'_>, profile: bool) -> Result<Diagnosis> {
     let n = pb.n_points();
     let all: Vec<usize> = (0..n).collect();
     let nres = n * pb.observables().len();
@@ -312,7 +351,9 @@ pub fn run(pb: &dyn Problem, locate: &dyn Fn(&[f64], Option<usize>, &[f64]) -> R
     let folds = pb.folds();
     let cv_base = cross_validate(pb, &folds, None, &base.theta)?;
     let cands = pb.candidates();
-    let usable: Vec<usize> = (0..cands.len()).filter(|k| cands[*k].not_applicable.is_none()).collect();
+    let usable: Vec<usize> = (0..cands.len())
+        .filter(|k| cands[*k].not_applicable.is_none())
+        .collect();
     let alpha = FAMILY_ALPHA / usable.len().max(1) as f64;
     let aicc_base = aicc(base.chi2, kb, nres);
     let mut scores = Vec::new();
@@ -321,7 +362,11 @@ pub fn run(pb: &dyn Problem, locate: &dyn Fn(&[f64], Option<usize>, &[f64]) -> R
         let c = &cands[m];
         let fr = fit_mech(pb, m, c, &base.theta, &all, None)?;
         let dchi = (base.chi2 - fr.chi2).max(0.0);
-        let p_value = if c.one_sided { chibar2_pvalue(dchi) } else { chi2_sf(dchi, 1.0) };
+        let p_value = if c.one_sided {
+            chibar2_pvalue(dchi)
+        } else {
+            chi2_sf(dchi, 1.0)
+        };
         let cv = cross_validate(pb, &folds, Some((m, c)), &fr.theta)?;
         let x = fr.theta[kb];
         let (value, ci95) = reported_interval(c, x, fr.stderr(kb));
@@ -353,10 +398,16 @@ pub fn run(pb: &dyn Problem, locate: &dyn Fn(&[f64], Option<usize>, &[f64]) -> R
             why.push(format!("LRT p = {:.3e} >= {:.3e}", s.p_value, alpha));
         }
         if s.delta_cv >= 0.0 {
-            why.push(format!("held-out error not improved (delta_cv = {:+.3})", s.delta_cv));
+            why.push(format!(
+                "held-out error not improved (delta_cv = {:+.3})",
+                s.delta_cv
+            ));
         }
         if !s.plausible {
-            why.push(format!("{} = {:.4} outside the plausible range", s.parameter, s.value));
+            why.push(format!(
+                "{} = {:.4} outside the plausible range",
+                s.parameter, s.value
+            ));
         }
         if why.is_empty() {
             s.verdict = "passes all tests".into();
@@ -367,13 +418,19 @@ pub fn run(pb: &dyn Problem, locate: &dyn Fn(&[f64], Option<usize>, &[f64]) -> R
             s.verdict = format!("rejected: {}", why.join("; "));
         }
     }
-    let n_passing = scores.iter().filter(|s| s.verdict == "passes all tests").count();
+    let n_passing = scores
+        .iter()
+        .filter(|s| s.verdict == "passes all tests")
+        .count();
     let mismatch = locate(&base.theta, None, &base.residuals)?;
     let not_applicable = cands
         .iter()
         .filter_map(|c| {
             c.not_applicable.as_ref().map(|why| {
-                BTreeMap::from([("name".to_string(), c.name.clone()), ("reason".to_string(), why.clone())])
+                BTreeMap::from([
+                    ("name".to_string(), c.name.clone()),
+                    ("reason".to_string(), why.clone()),
+                ])
             })
         })
         .collect();
@@ -465,7 +522,10 @@ pub fn run(pb: &dyn Problem, locate: &dyn Fn(&[f64], Option<usize>, &[f64]) -> R
             c.physics
         );
     } else {
-        let reveal: Vec<String> = usable.iter().map(|&m| format!("{}: {}", cands[m].name, cands[m].reveal)).collect();
+        let reveal: Vec<String> = usable
+            .iter()
+            .map(|&m| format!("{}: {}", cands[m].name, cands[m].reveal))
+            .collect();
         d.statement = format!(
             "none: no mechanism passes the likelihood-ratio test (alpha {:.3e} each), improves the held-out error and is physically plausible; the base model is adequate within the noise (chi2/dof {:.3}). An effect outside the sampled range would show in: {}.",
             alpha,
@@ -477,6 +537,12 @@ pub fn run(pb: &dyn Problem, locate: &dyn Fn(&[f64], Option<usize>, &[f64]) -> R
     Ok(d)
 }
 
-fn fits_aicc(fits: &[(usize, FitResult)], k: usize, kb: usize, nres: usize, base: &FitResult) -> f64 {
+fn fits_aicc(
+    fits: &[(usize, FitResult)],
+    k: usize,
+    kb: usize,
+    nres: usize,
+    base: &FitResult,
+) -> f64 {
     aicc(fits[k].1.chi2, kb + 1, nres) - aicc(base.chi2, kb, nres)
 }

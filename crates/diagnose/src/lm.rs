@@ -59,6 +59,7 @@ fn chi2_of(r: &[f64]) -> f64 {
     r.iter().map(|v| v * v).sum()
 }
 
+#[allow(clippy::needless_range_loop)] // index notation mirrors the textbook algorithm
 /// Solves the symmetric positive-definite system A x = b by Cholesky; None if not SPD.
 pub fn cholesky_solve(a: &[Vec<f64>], b: &[f64]) -> Option<Vec<f64>> {
     let n = b.len();
@@ -135,7 +136,13 @@ where
 }
 
 /// Fits `theta0` (clipped into bounds) by bounded Levenberg–Marquardt.
-pub fn fit<F>(model: &str, mut f: F, theta0: &[f64], specs: &[ParamSpec], opts: LmOptions) -> Result<FitResult>
+pub fn fit<F>(
+    model: &str,
+    mut f: F,
+    theta0: &[f64],
+    specs: &[ParamSpec],
+    opts: LmOptions,
+) -> Result<FitResult>
 where
     F: FnMut(&[f64]) -> Result<Vec<f64>>,
 {
@@ -289,7 +296,11 @@ mod tests {
         let (a, k) = (2.0, 0.7);
         let ys: Vec<f64> = xs.iter().map(|x| a * (-k * x).exp()).collect();
         let res = |t: &[f64]| -> Result<Vec<f64>> {
-            Ok(xs.iter().zip(&ys).map(|(x, y)| (y - t[0] * (-t[1] * x).exp()) / 0.01).collect())
+            Ok(xs
+                .iter()
+                .zip(&ys)
+                .map(|(x, y)| (y - t[0] * (-t[1] * x).exp()) / 0.01)
+                .collect())
         };
         let specs = [spec("a", 0.0, 10.0), spec("k", 0.0, 5.0)];
         let fr = fit("exp", res, &[1.0, 0.2], &specs, LmOptions::default()).unwrap();

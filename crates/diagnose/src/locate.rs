@@ -49,7 +49,12 @@ fn bins_of(vals: &[f64]) -> (Vec<usize>, Vec<String>) {
     if distinct.len() <= 6 {
         let idx = vals
             .iter()
-            .map(|v| distinct.iter().position(|d| (v - d).abs() <= 1e-12 * d.abs().max(1e-300)).unwrap_or(0))
+            .map(|v| {
+                distinct
+                    .iter()
+                    .position(|d| (v - d).abs() <= 1e-12 * d.abs().max(1e-300))
+                    .unwrap_or(0)
+            })
             .collect();
         let labels = distinct.iter().map(|d| format!("= {}", fmt(*d))).collect();
         return (idx, labels);
@@ -65,17 +70,27 @@ fn bins_of(vals: &[f64]) -> (Vec<usize>, Vec<String>) {
         edges[b].0 = edges[b].0.min(vals[k]);
         edges[b].1 = edges[b].1.max(vals[k]);
     }
-    let labels = edges.iter().map(|(lo, hi)| format!("in [{}, {}]", fmt(*lo), fmt(*hi))).collect();
+    let labels = edges
+        .iter()
+        .map(|(lo, hi)| format!("in [{}, {}]", fmt(*lo), fmt(*hi)))
+        .collect();
     (idx, labels)
 }
 
 /// Runs the three tests for every (variable, observable). `residuals` holds `n_obs` values per
 /// point in observable order; `tiebreak` orders points with equal variable values (e.g. I).
-pub fn mismatch_table(vars: &[Variable], observables: &[&str], residuals: &[f64], tiebreak: &[f64]) -> Vec<MismatchRow> {
+pub fn mismatch_table(
+    vars: &[Variable],
+    observables: &[&str],
+    residuals: &[f64],
+    tiebreak: &[f64],
+) -> Vec<MismatchRow> {
     let n_obs = observables.len();
     let mut rows = Vec::new();
     for v in vars {
-        let keep: Vec<usize> = (0..v.values.len()).filter(|k| v.values[*k].is_finite()).collect();
+        let keep: Vec<usize> = (0..v.values.len())
+            .filter(|k| v.values[*k].is_finite())
+            .collect();
         if keep.len() < 8 {
             continue;
         }
@@ -88,15 +103,26 @@ pub fn mismatch_table(vars: &[Variable], observables: &[&str], residuals: &[f64]
         }
         let (bins, labels) = bins_of(&vals);
         let mut order: Vec<usize> = (0..keep.len()).collect();
-        order.sort_by(|a, b| vals[*a].total_cmp(&vals[*b]).then(tiebreak[keep[*a]].total_cmp(&tiebreak[keep[*b]])));
+        order.sort_by(|a, b| {
+            vals[*a]
+                .total_cmp(&vals[*b])
+                .then(tiebreak[keep[*a]].total_cmp(&tiebreak[keep[*b]]))
+        });
         for (o, obs) in observables.iter().enumerate() {
             let r: Vec<f64> = keep.iter().map(|k| residuals[k * n_obs + o]).collect();
             let sorted: Vec<f64> = order.iter().map(|k| r[*k]).collect();
             let (bt, per) = binned_chi2(&r, &bins);
             let worst = per
                 .iter()
-                .max_by(|a, b| (a.2.abs() * (a.1 as f64).sqrt()).total_cmp(&(b.2.abs() * (b.1 as f64).sqrt())))
-                .map(|(b, n, m)| format!("{} {}: mean {:+.2} sigma over {} points", v.name, labels[*b], m, n))
+                .max_by(|a, b| {
+                    (a.2.abs() * (a.1 as f64).sqrt()).total_cmp(&(b.2.abs() * (b.1 as f64).sqrt()))
+                })
+                .map(|(b, n, m)| {
+                    format!(
+                        "{} {}: mean {:+.2} sigma over {} points",
+                        v.name, labels[*b], m, n
+                    )
+                })
                 .unwrap_or_default();
             let rt = runs_test(&sorted);
             let st = spearman(&vals, &r);

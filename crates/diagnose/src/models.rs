@@ -195,9 +195,13 @@ impl Mechanism {
                 if hd.len() < pts.len() {
                     return Err("needs the layer thickness h_mm for every row".into());
                 }
-                let (lo, hi) = hd.iter().fold((f64::MAX, f64::MIN), |(a, b), v| (a.min(*v), b.max(*v)));
+                let (lo, hi) = hd
+                    .iter()
+                    .fold((f64::MAX, f64::MIN), |(a, b), v| (a.min(*v), b.max(*v)));
                 if hi / lo < 1.3 {
-                    return Err(format!("h/d spans only {lo:.1}-{hi:.1}: a uniform slip is absorbed by I0 and L*"));
+                    return Err(format!(
+                        "h/d spans only {lo:.1}-{hi:.1}: a uniform slip is absorbed by I0 and L*"
+                    ));
                 }
                 Ok(())
             }
@@ -312,12 +316,24 @@ impl RheoFamily {
 
     /// Closure of the default's sigmoid form through the calibrated end values.
     pub fn closure(&self, bp: &BaseParams) -> Result<Closure> {
-        Closure::sigmoid(bp.closure_zero, bp.closure_dry, MODEL_MU_DRY, CLOSURE_K2.sqrt()).map_err(DiagnoseError::from)
+        Closure::sigmoid(
+            bp.closure_zero,
+            bp.closure_dry,
+            MODEL_MU_DRY,
+            CLOSURE_K2.sqrt(),
+        )
+        .map_err(DiagnoseError::from)
     }
 
     /// μ, φ at one recorded condition for base parameters `theta[..9]` and, if `mech` is given,
     /// its internal parameter `x`.
-    pub fn predict(&self, closure: &Closure, bp: &BaseParams, mech: Option<(Mechanism, f64)>, pt: &RheoPoint) -> Result<Prediction> {
+    pub fn predict(
+        &self,
+        closure: &Closure,
+        bp: &BaseParams,
+        mech: Option<(Mechanism, f64)>,
+        pt: &RheoPoint,
+    ) -> Result<Prediction> {
         let mut i_eff = pt.i;
         if let Some((Mechanism::WallSlip, s)) = mech {
             let h = pt.h.unwrap_or(f64::INFINITY);
@@ -401,7 +417,13 @@ impl RheoFamily {
     }
 
     /// Error-normalised residuals (μ then φ per point) for the points `idx`.
-    pub fn residuals(&self, theta: &[f64], mech: Option<Mechanism>, pts: &[RheoPoint], idx: &[usize]) -> Result<Vec<f64>> {
+    pub fn residuals(
+        &self,
+        theta: &[f64],
+        mech: Option<Mechanism>,
+        pts: &[RheoPoint],
+        idx: &[usize],
+    ) -> Result<Vec<f64>> {
         let bp = BaseParams::decode(theta);
         let closure = self.closure(&bp)?;
         let m = mech.map(|m| (m, theta[BASE_NAMES.len()]));
@@ -416,10 +438,17 @@ impl RheoFamily {
     }
 
     /// Predictions for all points.
-    pub fn predict_all(&self, theta: &[f64], mech: Option<Mechanism>, pts: &[RheoPoint]) -> Result<Vec<Prediction>> {
+    pub fn predict_all(
+        &self,
+        theta: &[f64],
+        mech: Option<Mechanism>,
+        pts: &[RheoPoint],
+    ) -> Result<Vec<Prediction>> {
         let bp = BaseParams::decode(theta);
         let closure = self.closure(&bp)?;
         let m = mech.map(|m| (m, theta[BASE_NAMES.len()]));
-        pts.iter().map(|pt| self.predict(&closure, &bp, m, pt)).collect()
+        pts.iter()
+            .map(|pt| self.predict(&closure, &bp, m, pt))
+            .collect()
     }
 }

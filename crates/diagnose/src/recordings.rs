@@ -161,7 +161,9 @@ fn pq_err(path: &Path, e: impl std::fmt::Display) -> DiagnoseError {
 }
 
 fn read_parquet(path: &Path) -> Result<Table> {
-    use arrow::array::{Array, Float32Array, Float64Array, Int32Array, Int64Array, LargeStringArray, StringArray};
+    use arrow::array::{
+        Array, Float32Array, Float64Array, Int32Array, Int64Array, LargeStringArray, StringArray,
+    };
     let file = std::fs::File::open(path).map_err(io_err(path))?;
     let reader = parquet::arrow::arrow_reader::ParquetRecordBatchReaderBuilder::try_new(file)
         .map_err(|e| pq_err(path, e))?
@@ -172,7 +174,12 @@ fn read_parquet(path: &Path) -> Result<Table> {
     for batch in reader {
         let batch = batch.map_err(|e| pq_err(path, e))?;
         if columns.is_empty() {
-            columns = batch.schema().fields().iter().map(|f| f.name().clone()).collect();
+            columns = batch
+                .schema()
+                .fields()
+                .iter()
+                .map(|f| f.name().clone())
+                .collect();
         }
         let n = batch.num_rows();
         let base = rows.len();
@@ -197,7 +204,11 @@ fn read_parquet(path: &Path) -> Result<Table> {
                 } else {
                     return Err(pq_err(
                         path,
-                        format!("column `{}` has unsupported type {}", columns[ci], col.data_type()),
+                        format!(
+                            "column `{}` has unsupported type {}",
+                            columns[ci],
+                            col.data_type()
+                        ),
                     ));
                 };
                 rows[base + r].push(cell);
@@ -226,7 +237,6 @@ enum Range {
     NonNegative,
     /// Strictly inside (0, 1).
     Fraction,
-
 }
 
 struct RowReader<'a> {
@@ -236,7 +246,12 @@ struct RowReader<'a> {
 
 impl<'a> RowReader<'a> {
     fn new(path: &'a Path, table: &'a Table, required: &[&str]) -> Result<Self> {
-        let idx: BTreeMap<&str, usize> = table.columns.iter().enumerate().map(|(i, c)| (c.as_str(), i)).collect();
+        let idx: BTreeMap<&str, usize> = table
+            .columns
+            .iter()
+            .enumerate()
+            .map(|(i, c)| (c.as_str(), i))
+            .collect();
         for c in required {
             if !idx.contains_key(c) {
                 return Err(DiagnoseError::MissingColumn {
@@ -265,7 +280,9 @@ impl<'a> RowReader<'a> {
         if raw.is_empty() {
             return Err(self.bad(row, col, raw, "empty cell"));
         }
-        let v: f64 = raw.parse().map_err(|_| self.bad(row, col, raw, "not a number"))?;
+        let v: f64 = raw
+            .parse()
+            .map_err(|_| self.bad(row, col, raw, "not a number"))?;
         if !v.is_finite() {
             return Err(self.bad(row, col, raw, "not finite"));
         }
@@ -273,14 +290,12 @@ impl<'a> RowReader<'a> {
             Range::Positive => v > 0.0,
             Range::NonNegative => v >= 0.0,
             Range::Fraction => v > 0.0 && v < 1.0,
-
         };
         if !ok {
             let why = match range {
                 Range::Positive => "must be > 0",
                 Range::NonNegative => "must be >= 0",
                 Range::Fraction => "must lie in (0, 1)",
-
             };
             return Err(self.bad(row, col, raw, why));
         }
@@ -317,7 +332,12 @@ fn parse_rows<T>(
         let row = k + 1;
         match parse(cells, row) {
             Ok(v) => out.push(v),
-            Err(DiagnoseError::BadCell { column, value, reason, .. }) if skip_bad_rows => skipped.push(Skipped {
+            Err(DiagnoseError::BadCell {
+                column,
+                value,
+                reason,
+                ..
+            }) if skip_bad_rows => skipped.push(Skipped {
                 row,
                 column,
                 reason: format!("{reason} (value `{value}`)"),
@@ -365,8 +385,12 @@ fn read_rheo_reduced(path: &Path, table: &Table, skip: bool) -> Result<RheoRecor
             phi: rr.num(c, row, "phi", Range::Fraction)?,
             b: rr.num(c, row, "b_nm", Range::NonNegative)? * 1e-9,
             d: rr.num(c, row, "d_mm", Range::Positive)? * 1e-3,
-            mu_err: rr.opt(c, row, "mu_err", Range::Positive)?.unwrap_or(f64::NAN),
-            phi_err: rr.opt(c, row, "phi_err", Range::Positive)?.unwrap_or(f64::NAN),
+            mu_err: rr
+                .opt(c, row, "mu_err", Range::Positive)?
+                .unwrap_or(f64::NAN),
+            phi_err: rr
+                .opt(c, row, "phi_err", Range::Positive)?
+                .unwrap_or(f64::NAN),
             h: rr.opt(c, row, "h_mm", Range::Positive)?.map(|h| h * 1e-3),
             sample: rr.text(c, "sample"),
             row,
@@ -377,7 +401,15 @@ fn read_rheo_reduced(path: &Path, table: &Table, skip: bool) -> Result<RheoRecor
 
 fn read_rheo_raw(path: &Path, table: &Table, skip: bool) -> Result<RheoRecordings> {
     use sweep_physics::instruments as ins;
-    let req = ["torque_Nm", "omega_rad_s", "gap_mm", "P_Pa", "grain_mass_kg", "b_nm", "d_mm"];
+    let req = [
+        "torque_Nm",
+        "omega_rad_s",
+        "gap_mm",
+        "P_Pa",
+        "grain_mass_kg",
+        "b_nm",
+        "d_mm",
+    ];
     let rr = RowReader::new(path, table, &req)?;
     let (points, skipped) = parse_rows(table, skip, |c, row| {
         let torque = rr.num(c, row, "torque_Nm", Range::Positive)?;
@@ -388,14 +420,31 @@ fn read_rheo_raw(path: &Path, table: &Table, skip: bool) -> Result<RheoRecording
         let b = rr.num(c, row, "b_nm", Range::NonNegative)? * 1e-9;
         let d = rr.num(c, row, "d_mm", Range::Positive)? * 1e-3;
         let m = ins::AnnularRheometer::default()
-            .convert(torque, omega, h, m_g, p, d, sweep_physics::defaults::RHO_GRAIN)
+            .convert(
+                torque,
+                omega,
+                h,
+                m_g,
+                p,
+                d,
+                sweep_physics::defaults::RHO_GRAIN,
+            )
             .map_err(|e| rr.bad(row, "torque_Nm", &torque.to_string(), &e.to_string()))?;
         if !(m.phi > 0.0 && m.phi < 1.0) {
-            return Err(rr.bad(row, "grain_mass_kg", &m_g.to_string(), &format!("gives phi = {} outside (0, 1)", m.phi)));
+            return Err(rr.bad(
+                row,
+                "grain_mass_kg",
+                &m_g.to_string(),
+                &format!("gives phi = {} outside (0, 1)", m.phi),
+            ));
         }
         // Errors of the raw signals propagate linearly: σ_μ = σ_Γ μ/Γ; σ_φ = σ_h φ/h.
-        let mu_err = rr.opt(c, row, "torque_err_Nm", Range::Positive)?.map_or(f64::NAN, |s| s * m.mu / torque);
-        let phi_err = rr.opt(c, row, "gap_err_mm", Range::Positive)?.map_or(f64::NAN, |s| s * 1e-3 * m.phi / h);
+        let mu_err = rr
+            .opt(c, row, "torque_err_Nm", Range::Positive)?
+            .map_or(f64::NAN, |s| s * m.mu / torque);
+        let phi_err = rr
+            .opt(c, row, "gap_err_mm", Range::Positive)?
+            .map_or(f64::NAN, |s| s * 1e-3 * m.phi / h);
         Ok(RheoPoint {
             p,
             i: m.i,
@@ -413,7 +462,12 @@ fn read_rheo_raw(path: &Path, table: &Table, skip: bool) -> Result<RheoRecording
     finish_rheo(path, points, skipped, "rheometer_raw")
 }
 
-fn finish_rheo(path: &Path, mut points: Vec<RheoPoint>, skipped: Vec<Skipped>, format: &str) -> Result<RheoRecordings> {
+fn finish_rheo(
+    path: &Path,
+    mut points: Vec<RheoPoint>,
+    skipped: Vec<Skipped>,
+    format: &str,
+) -> Result<RheoRecordings> {
     if points.len() < 12 {
         return Err(DiagnoseError::Insufficient(format!(
             "{}: {} usable rows; at least 12 are needed to calibrate the base model",
@@ -440,7 +494,9 @@ fn read_tribo_reduced(path: &Path, table: &Table, skip: bool) -> Result<TriboRec
             b: rr.num(c, row, "b_nm", Range::NonNegative)? * 1e-9,
             d: rr.num(c, row, "d_mm", Range::Positive)? * 1e-3,
             mu_p: rr.num(c, row, "mu_p", Range::Positive)?,
-            mu_p_err: rr.opt(c, row, "mu_p_err", Range::Positive)?.unwrap_or(f64::NAN),
+            mu_p_err: rr
+                .opt(c, row, "mu_p_err", Range::Positive)?
+                .unwrap_or(f64::NAN),
             sample: rr.text(c, "sample"),
             row,
         })
@@ -450,15 +506,22 @@ fn read_tribo_reduced(path: &Path, table: &Table, skip: bool) -> Result<TriboRec
 
 fn read_tribo_raw(path: &Path, table: &Table, skip: bool) -> Result<TriboRecordings> {
     use sweep_physics::instruments as ins;
-    let rr = RowReader::new(path, table, &["load_N", "omega_rad_s", "torque_Nm", "b_nm", "d_mm"])?;
+    let rr = RowReader::new(
+        path,
+        table,
+        &["load_N", "omega_rad_s", "torque_Nm", "b_nm", "d_mm"],
+    )?;
     let (points, skipped) = parse_rows(table, skip, |c, row| {
         let load = rr.num(c, row, "load_N", Range::Positive)?;
         let omega = rr.num(c, row, "omega_rad_s", Range::Positive)?;
         let torque = rr.num(c, row, "torque_Nm", Range::Positive)?;
         let b = rr.num(c, row, "b_nm", Range::NonNegative)? * 1e-9;
         let d = rr.num(c, row, "d_mm", Range::Positive)? * 1e-3;
-        let m = ins::four_ball(torque, load, omega, d).map_err(|e| rr.bad(row, "load_N", &load.to_string(), &e.to_string()))?;
-        let mu_p_err = rr.opt(c, row, "torque_err_Nm", Range::Positive)?.map_or(f64::NAN, |s| s * m.mu_p / torque);
+        let m = ins::four_ball(torque, load, omega, d)
+            .map_err(|e| rr.bad(row, "load_N", &load.to_string(), &e.to_string()))?;
+        let mu_p_err = rr
+            .opt(c, row, "torque_err_Nm", Range::Positive)?
+            .map_or(f64::NAN, |s| s * m.mu_p / torque);
         Ok(TriboPoint {
             f_n: m.f_n,
             v: m.v,
@@ -473,7 +536,12 @@ fn read_tribo_raw(path: &Path, table: &Table, skip: bool) -> Result<TriboRecordi
     finish_tribo(path, points, skipped, "fourball_raw")
 }
 
-fn finish_tribo(path: &Path, mut points: Vec<TriboPoint>, skipped: Vec<Skipped>, format: &str) -> Result<TriboRecordings> {
+fn finish_tribo(
+    path: &Path,
+    mut points: Vec<TriboPoint>,
+    skipped: Vec<Skipped>,
+    format: &str,
+) -> Result<TriboRecordings> {
     if points.len() < 8 {
         return Err(DiagnoseError::Insufficient(format!(
             "{}: {} usable rows; at least 8 are needed",
@@ -494,7 +562,12 @@ fn finish_tribo(path: &Path, mut points: Vec<TriboPoint>, skipped: Vec<Skipped>,
 /// Key of a flow curve: the (P, b, d, sample) it was measured at. Floats by their bits: the
 /// values come from the same file, so equal conditions have identical bits.
 pub fn curve_key(p: &RheoPoint) -> (u64, u64, u64, String) {
-    (p.p.to_bits(), p.b.to_bits(), p.d.to_bits(), p.sample.clone().unwrap_or_default())
+    (
+        p.p.to_bits(),
+        p.b.to_bits(),
+        p.d.to_bits(),
+        p.sample.clone().unwrap_or_default(),
+    )
 }
 
 /// Residual sum of squares and dof of a least-squares polynomial of degree `deg` in x.
@@ -506,7 +579,9 @@ fn poly_rss(x: &[f64], y: &[f64], deg: usize) -> Option<(f64, usize)> {
     }
     // Centre and scale x for conditioning.
     let mx = x.iter().sum::<f64>() / n as f64;
-    let sx = (x.iter().map(|v| (v - mx).powi(2)).sum::<f64>() / n as f64).sqrt().max(1e-12);
+    let sx = (x.iter().map(|v| (v - mx).powi(2)).sum::<f64>() / n as f64)
+        .sqrt()
+        .max(1e-12);
     let xs: Vec<f64> = x.iter().map(|v| (v - mx) / sx).collect();
     let mut a = vec![vec![0.0; m]; m];
     let mut b = vec![0.0; m];
@@ -532,17 +607,53 @@ fn poly_rss(x: &[f64], y: &[f64], deg: usize) -> Option<(f64, usize)> {
 }
 
 /// Pooled scatter about per-group smooth fits: each group (curve) is fitted by a polynomial in
-/// ln x of degree 2 (3 for ≥ 9 points, so a shear-weakening dip is followed); σ² = ΣRSS/Σdof.
-fn pooled_sigma(groups: &[(Vec<f64>, Vec<f64>)]) -> Option<(f64, usize)> {
+/// ln x of degree min(4, n − 3) (≥ 2 residual dof per curve, flexible enough to follow a
+/// lubrication transition or a shear-weakening dip); σ² = ΣRSS/Σdof.
+fn pooled_poly(groups: &[(Vec<f64>, Vec<f64>)]) -> Option<(f64, usize)> {
     let (mut rss, mut dof) = (0.0, 0usize);
     for (x, y) in groups {
-        let deg = if x.len() >= 9 { 3 } else { 2 };
+        if x.len() < 5 {
+            continue;
+        }
+        let deg = (x.len() - 3).min(4);
         if let Some((r, d)) = poly_rss(x, y, deg) {
             rss += r;
             dof += d;
         }
     }
     (dof >= 3).then(|| ((rss / dof as f64).sqrt(), dof))
+}
+
+/// Pooled scatter of each interior point about the straight line through its two neighbours
+/// (in ln x): e = y_k − (w₁ y_{k−1} + w₂ y_{k+1}) has variance σ² (1 + w₁² + w₂²) for white
+/// noise; curvature only adds to it.
+fn pooled_neighbours(groups: &[(Vec<f64>, Vec<f64>)]) -> Option<(f64, usize)> {
+    let (mut s, mut n) = (0.0, 0usize);
+    for (x, y) in groups {
+        let mut idx: Vec<usize> = (0..x.len()).collect();
+        idx.sort_by(|a, b| x[*a].total_cmp(&x[*b]));
+        for w in idx.windows(3) {
+            let (x0, x1, x2) = (x[w[0]], x[w[1]], x[w[2]]);
+            if x2 <= x0 {
+                continue;
+            }
+            let w2 = (x1 - x0) / (x2 - x0);
+            let w1 = 1.0 - w2;
+            let e = y[w[1]] - (w1 * y[w[0]] + w2 * y[w[2]]);
+            s += e * e / (1.0 + w1 * w1 + w2 * w2);
+            n += 1;
+        }
+    }
+    (n >= 3).then(|| ((s / n as f64).sqrt(), n))
+}
+
+/// Both estimators are biased upward only (by curvature the smoother misses), so the smaller
+/// is taken.
+fn pooled_sigma(groups: &[(Vec<f64>, Vec<f64>)]) -> Option<(f64, usize)> {
+    match (pooled_poly(groups), pooled_neighbours(groups)) {
+        (Some(a), Some(b)) => Some(if a.0 <= b.0 { a } else { b }),
+        (a, b) => a.or(b),
+    }
 }
 
 fn estimate_rheo_errors(points: &mut [RheoPoint]) -> Result<ErrorEstimate> {
@@ -564,14 +675,20 @@ fn estimate_rheo_errors(points: &mut [RheoPoint]) -> Result<ErrorEstimate> {
     let groups = |f: &dyn Fn(&RheoPoint) -> f64| -> Vec<(Vec<f64>, Vec<f64>)> {
         curves
             .values()
-            .map(|ix| (ix.iter().map(|&k| points[k].i.ln()).collect(), ix.iter().map(|&k| f(&points[k])).collect()))
+            .map(|ix| {
+                (
+                    ix.iter().map(|&k| points[k].i.ln()).collect(),
+                    ix.iter().map(|&k| f(&points[k])).collect(),
+                )
+            })
             .collect()
     };
     let smu = pooled_sigma(&groups(&|p| p.mu));
     let sphi = pooled_sigma(&groups(&|p| p.phi));
     let (Some((smu, dof)), Some((sphi, _))) = (smu, sphi) else {
         return Err(DiagnoseError::Insufficient(
-            "mu_err/phi_err absent and too few points per curve (need ≥ 4) to estimate the scatter".into(),
+            "mu_err/phi_err absent and too few points per curve (need ≥ 4) to estimate the scatter"
+                .into(),
         ));
     };
     // Floors: instrument resolution, so a perfectly smooth curve does not give σ = 0.
@@ -594,7 +711,7 @@ fn estimate_rheo_errors(points: &mut [RheoPoint]) -> Result<ErrorEstimate> {
         sigma_mu: Some(smu),
         sigma_phi: Some(sphi),
         dof,
-        method: "pooled RMS residual about a per-curve polynomial in ln I (degree 2, or 3 for >= 9 points), RSS/dof".into(),
+        method: "pooled scatter per curve in ln I: the smaller of (polynomial of degree min(4, n-3), RSS/dof) and (deviation from the line through neighbouring points)".into(),
     })
 }
 
@@ -633,17 +750,24 @@ fn estimate_tribo_errors(points: &mut [TriboPoint]) -> Result<ErrorEstimate> {
         sigma_mu: Some(s),
         sigma_phi: None,
         dof,
-        method: "pooled RMS residual about a per-(b, d) polynomial in ln(V/F_n), RSS/dof".into(),
+        method: "pooled scatter per (b, d) group in ln(V/F_n): the smaller of (polynomial of degree min(4, n-3), RSS/dof) and (deviation from the line through neighbouring points)".into(),
     })
 }
 
 fn is_parquet(path: &Path) -> bool {
-    path.extension().and_then(|e| e.to_str()).is_some_and(|e| e.eq_ignore_ascii_case("parquet"))
+    path.extension()
+        .and_then(|e| e.to_str())
+        .is_some_and(|e| e.eq_ignore_ascii_case("parquet"))
 }
 
 /// Writes a table of named f64 columns plus an optional `sample` text column, as CSV or (by
 /// extension `.parquet`) Parquet with zstd compression.
-pub fn write_table(path: &Path, names: &[&str], cols: &[Vec<f64>], sample: Option<&[String]>) -> Result<()> {
+pub fn write_table(
+    path: &Path,
+    names: &[&str],
+    cols: &[Vec<f64>],
+    sample: Option<&[String]>,
+) -> Result<()> {
     if let Some(dir) = path.parent().filter(|d| !d.as_os_str().is_empty()) {
         std::fs::create_dir_all(dir).map_err(io_err(dir))?;
     }
@@ -651,21 +775,29 @@ pub fn write_table(path: &Path, names: &[&str], cols: &[Vec<f64>], sample: Optio
     if is_parquet(path) {
         use arrow::array::{ArrayRef, Float64Array, StringArray};
         use arrow::datatypes::{DataType, Field, Schema};
-        let mut fields: Vec<Field> = names.iter().map(|n| Field::new(*n, DataType::Float64, false)).collect();
-        let mut arrays: Vec<ArrayRef> = cols.iter().map(|c| Arc::new(Float64Array::from(c.clone())) as ArrayRef).collect();
+        let mut fields: Vec<Field> = names
+            .iter()
+            .map(|n| Field::new(*n, DataType::Float64, false))
+            .collect();
+        let mut arrays: Vec<ArrayRef> = cols
+            .iter()
+            .map(|c| Arc::new(Float64Array::from(c.clone())) as ArrayRef)
+            .collect();
         if let Some(s) = sample {
             fields.push(Field::new("sample", DataType::Utf8, false));
             arrays.push(Arc::new(StringArray::from(s.to_vec())));
         }
         let schema = Arc::new(Schema::new(fields));
-        let batch = arrow::record_batch::RecordBatch::try_new(schema.clone(), arrays).map_err(|e| pq_err(path, e))?;
+        let batch = arrow::record_batch::RecordBatch::try_new(schema.clone(), arrays)
+            .map_err(|e| pq_err(path, e))?;
         let file = std::fs::File::create(path).map_err(io_err(path))?;
         let props = parquet::file::properties::WriterProperties::builder()
             .set_compression(parquet::basic::Compression::ZSTD(
                 parquet::basic::ZstdLevel::try_new(3).map_err(|e| pq_err(path, e))?,
             ))
             .build();
-        let mut w = parquet::arrow::ArrowWriter::try_new(file, schema, Some(props)).map_err(|e| pq_err(path, e))?;
+        let mut w = parquet::arrow::ArrowWriter::try_new(file, schema, Some(props))
+            .map_err(|e| pq_err(path, e))?;
         w.write(&batch).map_err(|e| pq_err(path, e))?;
         w.close().map_err(|e| pq_err(path, e))?;
         return Ok(());
@@ -705,9 +837,16 @@ pub fn write_rheo(path: &Path, pts: &[RheoPoint], with_errors: bool) -> Result<(
     }
     if pts.iter().all(|p| p.h.is_some()) {
         names.push("h_mm");
-        cols.push(pts.iter().map(|p| round_sig(p.h.unwrap_or(0.0) * 1e3)).collect());
+        cols.push(
+            pts.iter()
+                .map(|p| round_sig(p.h.unwrap_or(0.0) * 1e3))
+                .collect(),
+        );
     }
-    let sample: Vec<String> = pts.iter().map(|p| p.sample.clone().unwrap_or_default()).collect();
+    let sample: Vec<String> = pts
+        .iter()
+        .map(|p| p.sample.clone().unwrap_or_default())
+        .collect();
     write_table(path, &names, &cols, Some(&sample))
 }
 
@@ -725,7 +864,10 @@ pub fn write_tribo(path: &Path, pts: &[TriboPoint], with_errors: bool) -> Result
         names.push("mu_p_err");
         cols.push(pts.iter().map(|p| p.mu_p_err).collect());
     }
-    let sample: Vec<String> = pts.iter().map(|p| p.sample.clone().unwrap_or_default()).collect();
+    let sample: Vec<String> = pts
+        .iter()
+        .map(|p| p.sample.clone().unwrap_or_default())
+        .collect();
     write_table(path, &names, &cols, Some(&sample))
 }
 

@@ -95,7 +95,10 @@ pub fn draw(dir: &Path, fig: &Figure) -> Result<()> {
         let (x0, x1) = range(xs, panel.log_x);
         let (y0, y1) = range(ys, false);
         let mut b = ChartBuilder::on(area);
-        b.caption(&panel.title, ("sans-serif", 13)).margin(6).x_label_area_size(28).y_label_area_size(44);
+        b.caption(&panel.title, ("sans-serif", 13))
+            .margin(6)
+            .x_label_area_size(28)
+            .y_label_area_size(44);
         macro_rules! body {
             ($chart:expr) => {{
                 let mut chart = $chart;
@@ -110,7 +113,13 @@ pub fn draw(dir: &Path, fig: &Figure) -> Result<()> {
                     .map_err(|e| plot_err(&path, e))?;
                 for s in &panel.series {
                     let c = PALETTE[s.color % PALETTE.len()];
-                    let pts: Vec<(f64, f64)> = s.xy.iter().copied().filter(|p| p.0.is_finite() && p.1.is_finite() && (!panel.log_x || p.0 > 0.0)).collect();
+                    let pts: Vec<(f64, f64)> =
+                        s.xy.iter()
+                            .copied()
+                            .filter(|p| {
+                                p.0.is_finite() && p.1.is_finite() && (!panel.log_x || p.0 > 0.0)
+                            })
+                            .collect();
                     match s.style {
                         Style::Points => {
                             chart
@@ -131,7 +140,11 @@ pub fn draw(dir: &Path, fig: &Figure) -> Result<()> {
                         }
                     }
                 }
-                if panel.series.iter().any(|s| s.style == Style::Points && !s.label.is_empty()) {
+                if panel
+                    .series
+                    .iter()
+                    .any(|s| s.style == Style::Points && !s.label.is_empty())
+                {
                     chart
                         .configure_series_labels()
                         .label_font(("sans-serif", 9))
@@ -143,9 +156,13 @@ pub fn draw(dir: &Path, fig: &Figure) -> Result<()> {
             }};
         }
         if panel.log_x {
-            body!(b.build_cartesian_2d((x0..x1).log_scale(), y0..y1).map_err(|e| plot_err(&path, e))?);
+            body!(b
+                .build_cartesian_2d((x0..x1).log_scale(), y0..y1)
+                .map_err(|e| plot_err(&path, e))?);
         } else {
-            body!(b.build_cartesian_2d(x0..x1, y0..y1).map_err(|e| plot_err(&path, e))?);
+            body!(b
+                .build_cartesian_2d(x0..x1, y0..y1)
+                .map_err(|e| plot_err(&path, e))?);
         }
     }
     root.present().map_err(|e| plot_err(&path, e))?;
@@ -166,38 +183,101 @@ fn num(v: f64) -> String {
 /// The plain-text summary printed on stdout.
 pub fn summary_text(d: &Diagnosis, errors: &ErrorEstimate, skipped: &[Skipped]) -> String {
     let mut s = String::new();
-    let _ = writeln!(s, "sweep diagnose: {} recordings, {} points, model {}", d.kind, d.n_points, d.model);
+    let _ = writeln!(
+        s,
+        "sweep diagnose: {} recordings, {} points, model {}",
+        d.kind, d.n_points, d.model
+    );
     match (errors.sigma_mu, errors.sigma_phi) {
         (Some(a), Some(b)) => {
-            let _ = writeln!(s, "errors {}: sigma_mu = {} sigma_phi = {} ({}, {} dof)", errors.source, num(a), num(b), errors.method, errors.dof);
+            let _ = writeln!(
+                s,
+                "errors {}: sigma_mu = {} sigma_phi = {} ({}, {} dof)",
+                errors.source,
+                num(a),
+                num(b),
+                errors.method,
+                errors.dof
+            );
         }
         (Some(a), None) => {
-            let _ = writeln!(s, "errors {}: sigma = {} ({}, {} dof)", errors.source, num(a), errors.method, errors.dof);
+            let _ = writeln!(
+                s,
+                "errors {}: sigma = {} ({}, {} dof)",
+                errors.source,
+                num(a),
+                errors.method,
+                errors.dof
+            );
         }
         _ => {
             let _ = writeln!(s, "errors: {}", errors.method);
         }
     }
     if !skipped.is_empty() {
-        let rows: Vec<String> = skipped.iter().map(|k| format!("{} ({}: {})", k.row, k.column, k.reason)).collect();
+        let rows: Vec<String> = skipped
+            .iter()
+            .map(|k| format!("{} ({}: {})", k.row, k.column, k.reason))
+            .collect();
         let _ = writeln!(s, "skipped {} bad rows: {}", skipped.len(), rows.join("; "));
     }
-    let _ = writeln!(s, "base fit: chi2/dof = {:.3} (chi2 {:.1}, dof {}), held-out RMSE {:.3}", d.chi2_dof_before, d.chi2_before, d.dof_before, d.heldout_rmse_before);
+    let _ = writeln!(
+        s,
+        "base fit: chi2/dof = {:.3} (chi2 {:.1}, dof {}), held-out RMSE {:.3}",
+        d.chi2_dof_before, d.chi2_before, d.dof_before, d.heldout_rmse_before
+    );
     for (k, v) in &d.base_parameters {
         let _ = writeln!(s, "  {k:28} {} +- {}", num(v.value), num(v.stderr));
     }
-    let sig: Vec<&crate::locate::MismatchRow> = d.mismatch.iter().filter(|r| r.significant).collect();
-    let _ = writeln!(s, "mismatch: {} of {} structure tests significant", sig.len(), d.mismatch.len());
+    let sig: Vec<&crate::locate::MismatchRow> =
+        d.mismatch.iter().filter(|r| r.significant).collect();
+    let _ = writeln!(
+        s,
+        "mismatch: {} of {} structure tests significant",
+        sig.len(),
+        d.mismatch.len()
+    );
     for r in sig.iter().take(12) {
-        let _ = writeln!(s, "  {:18} {:5} {:12} stat {:>9} p {:.2e}  {}", r.variable, r.observable, r.test, num(r.statistic), r.p_value, r.where_);
+        let _ = writeln!(
+            s,
+            "  {:18} {:5} {:12} stat {:>9} p {:.2e}  {}",
+            r.variable,
+            r.observable,
+            r.test,
+            num(r.statistic),
+            r.p_value,
+            r.where_
+        );
     }
-    let _ = writeln!(s, "candidates (alpha per candidate {:.2e}):", d.alpha_per_candidate);
-    let _ = writeln!(s, "  {:24} {:>12} {:>10} {:>10} {:>10}  verdict", "name", "value", "dAICc", "dCV", "p");
+    let _ = writeln!(
+        s,
+        "candidates (alpha per candidate {:.2e}):",
+        d.alpha_per_candidate
+    );
+    let _ = writeln!(
+        s,
+        "  {:24} {:>12} {:>10} {:>10} {:>10}  verdict",
+        "name", "value", "dAICc", "dCV", "p"
+    );
     for c in &d.candidates {
-        let _ = writeln!(s, "  {:24} {:>12} {:>10.2} {:>+10.4} {:>10.2e}  {}", c.name, num(c.value), c.delta_aicc, c.delta_cv, c.p_value, c.verdict);
+        let _ = writeln!(
+            s,
+            "  {:24} {:>12} {:>10.2} {:>+10.4} {:>10.2e}  {}",
+            c.name,
+            num(c.value),
+            c.delta_aicc,
+            c.delta_cv,
+            c.p_value,
+            c.verdict
+        );
     }
     for na in &d.not_applicable {
-        let _ = writeln!(s, "  {:24} not applicable: {}", na.get("name").map_or("", |v| v), na.get("reason").map_or("", |v| v));
+        let _ = writeln!(
+            s,
+            "  {:24} not applicable: {}",
+            na.get("name").map_or("", |v| v),
+            na.get("reason").map_or("", |v| v)
+        );
     }
     let _ = writeln!(s, "mechanism: {}", d.mechanism);
     let _ = writeln!(s, "{}", d.statement);
@@ -205,11 +285,20 @@ pub fn summary_text(d: &Diagnosis, errors: &ErrorEstimate, skipped: &[Skipped]) 
 }
 
 fn esc(s: &str) -> String {
-    s.replace('&', "&amp;").replace('<', "&lt;").replace('>', "&gt;")
+    s.replace('&', "&amp;")
+        .replace('<', "&lt;")
+        .replace('>', "&gt;")
 }
 
 /// Writes `dir/index.html` and the figures.
-pub fn write_html(dir: &Path, d: &Diagnosis, errors: &ErrorEstimate, skipped: &[Skipped], figures: &[Figure], source: &str) -> Result<()> {
+pub fn write_html(
+    dir: &Path,
+    d: &Diagnosis,
+    errors: &ErrorEstimate,
+    skipped: &[Skipped],
+    figures: &[Figure],
+    source: &str,
+) -> Result<()> {
     std::fs::create_dir_all(dir).map_err(io_err(dir))?;
     for f in figures {
         draw(dir, f)?;
@@ -219,9 +308,26 @@ pub fn write_html(dir: &Path, d: &Diagnosis, errors: &ErrorEstimate, skipped: &[
         h,
         "<!doctype html><html><head><meta charset=\"utf-8\"><title>sweep diagnose</title><style>body{{font-family:sans-serif;max-width:1200px;margin:auto}}table{{border-collapse:collapse;font-size:13px}}td,th{{border:1px solid #ccc;padding:2px 6px}}tr.sig{{background:#fdd}}tr.acc{{background:#dfd}}</style></head><body>"
     );
-    let _ = write!(h, "<h1>Diagnosis: {}</h1><p><b>{}</b></p>", esc(&d.mechanism), esc(&d.statement));
-    let _ = write!(h, "<p>Recordings: <code>{}</code> ({} points, {} residuals); model {}.</p>", esc(source), d.n_points, d.n_residuals, esc(&d.model));
-    let _ = write!(h, "<p>Errors ({}): {}", esc(&errors.source), esc(&errors.method));
+    let _ = write!(
+        h,
+        "<h1>Diagnosis: {}</h1><p><b>{}</b></p>",
+        esc(&d.mechanism),
+        esc(&d.statement)
+    );
+    let _ = write!(
+        h,
+        "<p>Recordings: <code>{}</code> ({} points, {} residuals); model {}.</p>",
+        esc(source),
+        d.n_points,
+        d.n_residuals,
+        esc(&d.model)
+    );
+    let _ = write!(
+        h,
+        "<p>Errors ({}): {}",
+        esc(&errors.source),
+        esc(&errors.method)
+    );
     if let Some(a) = errors.sigma_mu {
         let _ = write!(h, "; estimated sigma_mu = {}", num(a));
     }
@@ -232,7 +338,13 @@ pub fn write_html(dir: &Path, d: &Diagnosis, errors: &ErrorEstimate, skipped: &[
     if !skipped.is_empty() {
         let _ = write!(h, "<p>Skipped {} bad rows:</p><ul>", skipped.len());
         for k in skipped {
-            let _ = write!(h, "<li>row {} column {}: {}</li>", k.row, esc(&k.column), esc(&k.reason));
+            let _ = write!(
+                h,
+                "<li>row {} column {}: {}</li>",
+                k.row,
+                esc(&k.column),
+                esc(&k.reason)
+            );
         }
         let _ = write!(h, "</ul>");
     }
@@ -267,9 +379,20 @@ pub fn write_html(dir: &Path, d: &Diagnosis, errors: &ErrorEstimate, skipped: &[
     }
     let _ = write!(h, "</table>");
     for na in &d.not_applicable {
-        let _ = write!(h, "<p>{} not applicable: {}</p>", esc(na.get("name").map_or("", |v| v)), esc(na.get("reason").map_or("", |v| v)));
+        let _ = write!(
+            h,
+            "<p>{} not applicable: {}</p>",
+            esc(na.get("name").map_or("", |v| v)),
+            esc(na.get("reason").map_or("", |v| v))
+        );
     }
-    for (title, rows) in [("Where the base model fails", &d.mismatch), ("Residual structure after the improvement", &d.mismatch_after)] {
+    for (title, rows) in [
+        ("Where the base model fails", &d.mismatch),
+        (
+            "Residual structure after the improvement",
+            &d.mismatch_after,
+        ),
+    ] {
         let _ = write!(h, "<h2>{title}</h2><table><tr><th>variable</th><th>observable</th><th>test</th><th>statistic</th><th>p</th><th>worst bin</th></tr>");
         let mut sorted: Vec<_> = rows.iter().collect();
         sorted.sort_by(|a, b| a.p_value.total_cmp(&b.p_value));
@@ -288,16 +411,33 @@ pub fn write_html(dir: &Path, d: &Diagnosis, errors: &ErrorEstimate, skipped: &[
         }
         let _ = write!(h, "</table>");
     }
-    let _ = write!(h, "<h2>Parameters</h2><table><tr><th>name</th><th>base</th><th>improved</th></tr>");
+    let _ = write!(
+        h,
+        "<h2>Parameters</h2><table><tr><th>name</th><th>base</th><th>improved</th></tr>"
+    );
     for (k, v) in &d.base_parameters {
-        let after = d.improved_parameters.get(k).map_or(String::from("-"), |a| format!("{} &plusmn; {}", num(a.value), num(a.stderr)));
-        let _ = write!(h, "<tr><td>{}</td><td>{} &plusmn; {}</td><td>{}</td></tr>", esc(k), num(v.value), num(v.stderr), after);
+        let after = d.improved_parameters.get(k).map_or(String::from("-"), |a| {
+            format!("{} &plusmn; {}", num(a.value), num(a.stderr))
+        });
+        let _ = write!(
+            h,
+            "<tr><td>{}</td><td>{} &plusmn; {}</td><td>{}</td></tr>",
+            esc(k),
+            num(v.value),
+            num(v.stderr),
+            after
+        );
     }
     let _ = write!(h, "</table><h2>Figures</h2>");
     for f in figures {
-        let _ = write!(h, "<figure><img src=\"{}\" style=\"max-width:100%\"><figcaption>{}</figcaption></figure>", esc(&f.file), esc(&f.caption));
+        let _ = write!(
+            h,
+            "<figure><img src=\"{}\" style=\"max-width:100%\"><figcaption>{}</figcaption></figure>",
+            esc(&f.file),
+            esc(&f.caption)
+        );
     }
-    let _ = write!(h, "</body></html>\n");
+    let _ = writeln!(h, "</body></html>");
     let p = dir.join("index.html");
     std::fs::write(&p, h).map_err(io_err(&p))
 }

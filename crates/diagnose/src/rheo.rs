@@ -26,38 +26,86 @@ impl RheoProblem {
 
     /// The variables the residuals are tested along, given a fit `theta` (for P/P*).
     pub fn variables(&self, theta: &[f64], mech: Option<usize>) -> Result<Vec<Variable>> {
-        let preds = self.family.predict_all(theta, mech.map(|m| self.mechanisms[m]), &self.points)?;
+        let preds =
+            self.family
+                .predict_all(theta, mech.map(|m| self.mechanisms[m]), &self.points)?;
         let b_scale = 10f64.powf(theta[1]) * 1e-9;
         let pts = &self.points;
         let col = |f: &dyn Fn(&RheoPoint) -> f64| pts.iter().map(f).collect::<Vec<f64>>();
         let mut v = vec![
-            Variable { name: "P_Pa".into(), values: col(&|p| p.p), log: false },
-            Variable { name: "I".into(), values: col(&|p| p.i), log: true },
-            Variable { name: "b_nm".into(), values: col(&|p| p.b * 1e9), log: false },
-            Variable { name: "d_mm".into(), values: col(&|p| p.d * 1e3), log: false },
             Variable {
-                name: "P_over_Pstar".into(),
-                values: preds.iter().map(|q| if q.p_over_pstar.is_finite() { q.p_over_pstar } else { f64::NAN }).collect(),
+                name: "P_Pa".into(),
+                values: col(&|p| p.p),
+                log: false,
+            },
+            Variable {
+                name: "I".into(),
+                values: col(&|p| p.i),
                 log: true,
             },
-            Variable { name: "b_tilde".into(), values: col(&|p| p.b / b_scale), log: false },
+            Variable {
+                name: "b_nm".into(),
+                values: col(&|p| p.b * 1e9),
+                log: false,
+            },
+            Variable {
+                name: "d_mm".into(),
+                values: col(&|p| p.d * 1e3),
+                log: false,
+            },
+            Variable {
+                name: "P_over_Pstar".into(),
+                values: preds
+                    .iter()
+                    .map(|q| {
+                        if q.p_over_pstar.is_finite() {
+                            q.p_over_pstar
+                        } else {
+                            f64::NAN
+                        }
+                    })
+                    .collect(),
+                log: true,
+            },
+            Variable {
+                name: "b_tilde".into(),
+                values: col(&|p| p.b / b_scale),
+                log: false,
+            },
             Variable {
                 // Cohesion number for a reference adhesion of 1 mN at d = 1 mm (only its ordering matters).
                 name: "cohesion_number".into(),
-                values: col(&|p| 1e-3 * (p.d / COHESION_D_REF) * (1.0 - (-p.b / b_scale).exp()) / (p.p * p.d * p.d)),
+                values: col(&|p| {
+                    1e-3 * (p.d / COHESION_D_REF) * (1.0 - (-p.b / b_scale).exp())
+                        / (p.p * p.d * p.d)
+                }),
                 log: true,
             },
         ];
         if pts.iter().all(|p| p.h.is_some()) {
-            v.push(Variable { name: "h_over_d".into(), values: col(&|p| p.h.unwrap_or(0.0) / p.d), log: false });
+            v.push(Variable {
+                name: "h_over_d".into(),
+                values: col(&|p| p.h.unwrap_or(0.0) / p.d),
+                log: false,
+            });
         }
         Ok(v)
     }
 
-    pub fn locate(&self, theta: &[f64], mech: Option<usize>, residuals: &[f64]) -> Result<Vec<MismatchRow>> {
+    pub fn locate(
+        &self,
+        theta: &[f64],
+        mech: Option<usize>,
+        residuals: &[f64],
+    ) -> Result<Vec<MismatchRow>> {
         let vars = self.variables(theta, mech)?;
         let tiebreak: Vec<f64> = self.points.iter().map(|p| p.i).collect();
-        Ok(mismatch_table(&vars, self.observables(), residuals, &tiebreak))
+        Ok(mismatch_table(
+            &vars,
+            self.observables(),
+            residuals,
+            &tiebreak,
+        ))
     }
 
     fn levels(&self, f: impl Fn(&RheoPoint) -> f64) -> Vec<f64> {
@@ -74,7 +122,11 @@ impl Problem for RheoProblem {
     }
 
     fn model_label(&self) -> String {
-        format!("{} (Delta_L = {} fixed)", self.family.kind.name(), self.family.delta_l)
+        format!(
+            "{} (Delta_L = {} fixed)",
+            self.family.kind.name(),
+            self.family.delta_l
+        )
     }
 
     fn n_points(&self) -> usize {
@@ -95,14 +147,32 @@ impl Problem for RheoProblem {
         let min_mu = |v: &[&&RheoPoint]| v.iter().map(|p| p.mu).fold(f64::INFINITY, f64::min);
         let max_phi = |v: &[&&RheoPoint]| v.iter().map(|p| p.phi).fold(f64::NEG_INFINITY, f64::max);
         let all: Vec<&&RheoPoint> = pts.iter().collect();
-        let mu_dry = if dry.is_empty() { 0.38 } else { min_mu(&dry).clamp(0.06, 0.79) };
-        let phi_dry = if dry.is_empty() { 0.58 } else { max_phi(&dry).clamp(0.41, 0.74) };
+        let mu_dry = if dry.is_empty() {
+            0.38
+        } else {
+            min_mu(&dry).clamp(0.06, 0.79)
+        };
+        let phi_dry = if dry.is_empty() {
+            0.58
+        } else {
+            max_phi(&dry).clamp(0.41, 0.74)
+        };
         let mu0 = (min_mu(&all) - 0.03).clamp(0.0, mu_dry);
         let phi0 = (max_phi(&all) + 0.01).clamp(phi_dry, 0.74);
         let mut out = Vec::new();
         for kl in 0..17 {
             for lb in [1.3, 1.8, 2.2, 2.6] {
-                out.push(vec![-11.0 + 0.5 * kl as f64, lb, mu0, mu_dry, 0.3, 0.3f64.ln(), phi0, phi_dry, -0.1]);
+                out.push(vec![
+                    -11.0 + 0.5 * kl as f64,
+                    lb,
+                    mu0,
+                    mu_dry,
+                    0.3,
+                    0.3f64.ln(),
+                    phi0,
+                    phi_dry,
+                    -0.1,
+                ]);
             }
         }
         out
@@ -125,11 +195,17 @@ impl Problem for RheoProblem {
                     reveal: info.reveal.into(),
                     starts: vec![0.1 * s, s, 5.0 * s],
                     to_reported: match m {
-                        Mechanism::ContactDistribution => |x| Mechanism::ContactDistribution.to_reported(x),
+                        Mechanism::ContactDistribution => {
+                            |x| Mechanism::ContactDistribution.to_reported(x)
+                        }
                         Mechanism::Cohesion => |x| Mechanism::Cohesion.to_reported(x),
-                        Mechanism::CoatingHeterogeneity => |x| Mechanism::CoatingHeterogeneity.to_reported(x),
+                        Mechanism::CoatingHeterogeneity => {
+                            |x| Mechanism::CoatingHeterogeneity.to_reported(x)
+                        }
                         Mechanism::WallSlip => |x| Mechanism::WallSlip.to_reported(x),
-                        Mechanism::ParticleStiffness => |x| Mechanism::ParticleStiffness.to_reported(x),
+                        Mechanism::ParticleStiffness => {
+                            |x| Mechanism::ParticleStiffness.to_reported(x)
+                        }
                     },
                     not_applicable: m.applicable(&self.points, self.family.kind).err(),
                 }
@@ -138,13 +214,18 @@ impl Problem for RheoProblem {
     }
 
     fn residuals(&self, theta: &[f64], mech: Option<usize>, idx: &[usize]) -> Result<Vec<f64>> {
-        self.family.residuals(theta, mech.map(|m| self.mechanisms[m]), &self.points, idx)
+        self.family
+            .residuals(theta, mech.map(|m| self.mechanisms[m]), &self.points, idx)
     }
 
     fn folds(&self) -> Vec<(String, Vec<usize>)> {
         let mut folds = Vec::new();
         type Getter = fn(&RheoPoint) -> f64;
-        let vars: [(&str, Getter, f64); 3] = [("P_Pa", |p| p.p, 1.0), ("b_nm", |p| p.b, 1e9), ("d_mm", |p| p.d, 1e3)];
+        let vars: [(&str, Getter, f64); 3] = [
+            ("P_Pa", |p| p.p, 1.0),
+            ("b_nm", |p| p.b, 1e9),
+            ("d_mm", |p| p.d, 1e3),
+        ];
         for (name, get, unit) in vars {
             let lv = self.levels(get);
             // A variable with two levels is not held out: one level alone cannot constrain the
@@ -153,19 +234,27 @@ impl Problem for RheoProblem {
                 continue;
             }
             for l in lv {
-                let held: Vec<usize> = (0..self.points.len()).filter(|k| get(&self.points[*k]) == l).collect();
+                let held: Vec<usize> = (0..self.points.len())
+                    .filter(|k| get(&self.points[*k]) == l)
+                    .collect();
                 folds.push((format!("{name} = {}", l * unit), held));
             }
         }
         if folds.len() < 3 {
             // Too few levels: hold out whole curves instead.
-            let mut keys: Vec<_> = self.points.iter().map(crate::recordings::curve_key).collect();
+            let mut keys: Vec<_> = self
+                .points
+                .iter()
+                .map(crate::recordings::curve_key)
+                .collect();
             keys.sort();
             keys.dedup();
             folds = keys
                 .iter()
                 .map(|key| {
-                    let held = (0..self.points.len()).filter(|k| crate::recordings::curve_key(&self.points[*k]) == *key).collect();
+                    let held = (0..self.points.len())
+                        .filter(|k| crate::recordings::curve_key(&self.points[*k]) == *key)
+                        .collect();
                     (format!("curve {}", key.3), held)
                 })
                 .collect();
@@ -175,7 +264,12 @@ impl Problem for RheoProblem {
 }
 
 /// Runs the whole loop on flow curves.
-pub fn diagnose_rheology(points: Vec<RheoPoint>, kind: BaseKind, delta_l: f64, profile: bool) -> Result<(RheoProblem, crate::diagnose::Diagnosis)> {
+pub fn diagnose_rheology(
+    points: Vec<RheoPoint>,
+    kind: BaseKind,
+    delta_l: f64,
+    profile: bool,
+) -> Result<(RheoProblem, crate::diagnose::Diagnosis)> {
     let pb = RheoProblem::new(kind, delta_l, points)?;
     let d = crate::diagnose::run(&pb, &|t, m, r| pb.locate(t, m, r), profile)?;
     Ok((pb, d))
@@ -191,13 +285,23 @@ impl RheoProblem {
         let mut panels = Vec::new();
         for (o, obs) in ["mu", "phi"].iter().enumerate() {
             for v in &vars {
-                let xy = v.values.iter().enumerate().map(|(k, x)| (*x, r[2 * k + o])).collect();
+                let xy = v
+                    .values
+                    .iter()
+                    .enumerate()
+                    .map(|(k, x)| (*x, r[2 * k + o]))
+                    .collect();
                 panels.push(Panel {
                     title: format!("{obs} residual vs {}", v.name),
                     x_label: v.name.clone(),
                     y_label: format!("({obs} - model)/sigma"),
                     log_x: v.log,
-                    series: vec![Series { label: String::new(), color: o, style: Style::Points, xy }],
+                    series: vec![Series {
+                        label: String::new(),
+                        color: o,
+                        style: Style::Points,
+                        xy,
+                    }],
                 });
             }
         }
@@ -220,7 +324,11 @@ impl RheoProblem {
             for &(dd, bb) in &db {
                 let mut series = Vec::new();
                 for (pi, &p) in pressures.iter().enumerate() {
-                    let pts: Vec<&RheoPoint> = self.points.iter().filter(|q| q.d == dd && q.b == bb && q.p == p).collect();
+                    let pts: Vec<&RheoPoint> = self
+                        .points
+                        .iter()
+                        .filter(|q| q.d == dd && q.b == bb && q.p == p)
+                        .collect();
                     if pts.is_empty() {
                         continue;
                     }
@@ -228,9 +336,14 @@ impl RheoProblem {
                         label: format!("P = {p} Pa"),
                         color: pi,
                         style: Style::Points,
-                        xy: pts.iter().map(|q| (q.i, if o == 0 { q.mu } else { q.phi })).collect(),
+                        xy: pts
+                            .iter()
+                            .map(|q| (q.i, if o == 0 { q.mu } else { q.phi }))
+                            .collect(),
                     });
-                    let (lo, hi) = pts.iter().fold((f64::MAX, f64::MIN), |a, q| (a.0.min(q.i), a.1.max(q.i)));
+                    let (lo, hi) = pts
+                        .iter()
+                        .fold((f64::MAX, f64::MIN), |a, q| (a.0.min(q.i), a.1.max(q.i)));
                     let grid: Vec<RheoPoint> = (0..40)
                         .map(|k| {
                             let mut g = pts[0].clone();
@@ -238,7 +351,10 @@ impl RheoProblem {
                             g
                         })
                         .collect();
-                    for (theta, mech, style) in [(&d.theta_before, None, Style::Dashed), (&d.theta_after, mech_after, Style::Line)] {
+                    for (theta, mech, style) in [
+                        (&d.theta_before, None, Style::Dashed),
+                        (&d.theta_after, mech_after, Style::Line),
+                    ] {
                         if style == Style::Line && mech.is_none() {
                             continue;
                         }
@@ -247,7 +363,11 @@ impl RheoProblem {
                             label: String::new(),
                             color: pi,
                             style,
-                            xy: grid.iter().zip(&pr).map(|(g, q)| (g.i, if o == 0 { q.mu } else { q.phi })).collect(),
+                            xy: grid
+                                .iter()
+                                .zip(&pr)
+                                .map(|(g, q)| (g.i, if o == 0 { q.mu } else { q.phi }))
+                                .collect(),
                         });
                     }
                 }

@@ -196,7 +196,11 @@ pub struct TestResult {
 /// along the variable under test). Too FEW runs means residuals of one sign cluster along the
 /// variable, the signature of a missing smooth term; the test is two-sided.
 pub fn runs_test(residuals: &[f64]) -> TestResult {
-    let signs: Vec<bool> = residuals.iter().filter(|r| **r != 0.0).map(|r| *r > 0.0).collect();
+    let signs: Vec<bool> = residuals
+        .iter()
+        .filter(|r| **r != 0.0)
+        .map(|r| *r > 0.0)
+        .collect();
     let n1 = signs.iter().filter(|s| **s).count() as f64;
     let n2 = signs.len() as f64 - n1;
     if n1 < 1.0 || n2 < 1.0 {
@@ -331,7 +335,8 @@ pub fn gauss_hermite_normal(n: usize) -> (Vec<f64>, Vec<f64>) {
             for j in 0..n {
                 let p3 = p2;
                 p2 = p1;
-                p1 = z * (2.0 / (j as f64 + 1.0)).sqrt() * p2 - ((j as f64) / (j as f64 + 1.0)).sqrt() * p3;
+                p1 = z * (2.0 / (j as f64 + 1.0)).sqrt() * p2
+                    - ((j as f64) / (j as f64 + 1.0)).sqrt() * p3;
             }
             pp = (2.0 * n as f64).sqrt() * p2;
             let z1 = z;
@@ -386,12 +391,17 @@ mod tests {
     #[test]
     fn runs_and_spearman_detect_structure() {
         // Alternating signs: many runs, no trend.
-        let alt: Vec<f64> = (0..40).map(|i| if i % 2 == 0 { 1.0 } else { -1.0 }).collect();
+        let alt: Vec<f64> = (0..40)
+            .map(|i| if i % 2 == 0 { 1.0 } else { -1.0 })
+            .collect();
         let blocks: Vec<f64> = (0..40).map(|i| if i < 20 { 1.0 } else { -1.0 }).collect();
         assert!(runs_test(&blocks).p_value < 1e-6);
         assert!(runs_test(&blocks).statistic < 0.0);
         let x: Vec<f64> = (0..40).map(|i| i as f64).collect();
-        let trend: Vec<f64> = x.iter().map(|v| v * 0.1 + if *v as i64 % 2 == 0 { 0.3 } else { -0.3 }).collect();
+        let trend: Vec<f64> = x
+            .iter()
+            .map(|v| v * 0.1 + if *v as i64 % 2 == 0 { 0.3 } else { -0.3 })
+            .collect();
         assert!(spearman(&x, &trend).statistic > 0.9);
         assert!(spearman(&x, &alt).p_value > 0.5);
         let (t, per) = binned_chi2(&[1.0, 1.0, -1.0, -1.0], &[0, 0, 1, 1]);

@@ -32,7 +32,10 @@ impl TriboProblem {
         let mut sizes: Vec<f64> = points.iter().map(|p| p.d).collect();
         sizes.sort_by(|a, b| a.total_cmp(b));
         sizes.dedup();
-        let size_index = points.iter().map(|p| sizes.iter().position(|d| *d == p.d).unwrap_or(0)).collect();
+        let size_index = points
+            .iter()
+            .map(|p| sizes.iter().position(|d| *d == p.d).unwrap_or(0))
+            .collect();
         TriboProblem {
             points,
             sizes,
@@ -67,20 +70,53 @@ impl TriboProblem {
         Ok((mu, l_ratio))
     }
 
-    pub fn locate(&self, theta: &[f64], mech: Option<usize>, residuals: &[f64]) -> Result<Vec<MismatchRow>> {
+    pub fn locate(
+        &self,
+        theta: &[f64],
+        mech: Option<usize>,
+        residuals: &[f64],
+    ) -> Result<Vec<MismatchRow>> {
         let lr: Vec<f64> = (0..self.points.len())
-            .map(|k| self.predict(theta, mech, k).map(|(_, l)| if l > 0.0 { l } else { f64::NAN }))
+            .map(|k| {
+                self.predict(theta, mech, k)
+                    .map(|(_, l)| if l > 0.0 { l } else { f64::NAN })
+            })
             .collect::<Result<_>>()?;
         let col = |f: &dyn Fn(&TriboPoint) -> f64| self.points.iter().map(f).collect::<Vec<f64>>();
         let vars = vec![
-            Variable { name: "F_n_N".into(), values: col(&|p| p.f_n), log: true },
-            Variable { name: "V_m_s".into(), values: col(&|p| p.v), log: true },
-            Variable { name: "b_nm".into(), values: col(&|p| p.b * 1e9), log: false },
-            Variable { name: "d_mm".into(), values: col(&|p| p.d * 1e3), log: false },
-            Variable { name: "L_over_Lstar_inf".into(), values: lr, log: true },
+            Variable {
+                name: "F_n_N".into(),
+                values: col(&|p| p.f_n),
+                log: true,
+            },
+            Variable {
+                name: "V_m_s".into(),
+                values: col(&|p| p.v),
+                log: true,
+            },
+            Variable {
+                name: "b_nm".into(),
+                values: col(&|p| p.b * 1e9),
+                log: false,
+            },
+            Variable {
+                name: "d_mm".into(),
+                values: col(&|p| p.d * 1e3),
+                log: false,
+            },
+            Variable {
+                name: "L_over_Lstar_inf".into(),
+                values: lr,
+                log: true,
+            },
         ];
         let tiebreak = col(&|p| p.f_n);
-        Ok(mismatch_table(&vars, self.observables(), residuals, &tiebreak))
+        Ok(mismatch_table(
+            &vars,
+            self.observables(),
+            residuals,
+            &tiebreak,
+        ))
     }
 }
 
@@ -98,7 +134,12 @@ impl Problem for TriboProblem {
         &["mu_p"]
     }
     fn base_specs(&self) -> Vec<ParamSpec> {
-        let s = |name: String, lo: f64, hi: f64, scale: f64| ParamSpec { name, lo, hi, scale };
+        let s = |name: String, lo: f64, hi: f64, scale: f64| ParamSpec {
+            name,
+            lo,
+            hi,
+            scale,
+        };
         let mut v: Vec<ParamSpec> = self
             .sizes
             .iter()
@@ -110,7 +151,11 @@ impl Problem for TriboProblem {
         v
     }
     fn base_starts(&self, idx: &[usize]) -> Vec<Vec<f64>> {
-        let mu_max = idx.iter().map(|k| self.points[*k].mu_p).fold(0.0, f64::max).clamp(0.02, 1.9);
+        let mu_max = idx
+            .iter()
+            .map(|k| self.points[*k].mu_p)
+            .fold(0.0, f64::max)
+            .clamp(0.02, 1.9);
         let mut out = Vec::new();
         for kl in 0..15 {
             for dl in [0.5, 1.0, 2.0] {
@@ -165,11 +210,23 @@ impl Problem for TriboProblem {
         levels.dedup();
         let mut folds: Vec<(String, Vec<usize>)> = levels
             .iter()
-            .map(|l| (format!("b_nm = {}", l * 1e9), (0..self.points.len()).filter(|k| self.points[*k].b == *l).collect()))
+            .map(|l| {
+                (
+                    format!("b_nm = {}", l * 1e9),
+                    (0..self.points.len())
+                        .filter(|k| self.points[*k].b == *l)
+                        .collect(),
+                )
+            })
             .collect();
         if self.sizes.len() >= 3 {
             for d in &self.sizes {
-                folds.push((format!("d_mm = {}", d * 1e3), (0..self.points.len()).filter(|k| self.points[*k].d == *d).collect()));
+                folds.push((
+                    format!("d_mm = {}", d * 1e3),
+                    (0..self.points.len())
+                        .filter(|k| self.points[*k].d == *d)
+                        .collect(),
+                ));
             }
         }
         folds
@@ -177,7 +234,10 @@ impl Problem for TriboProblem {
 }
 
 /// Runs the loop on four-ball data.
-pub fn diagnose_tribology(points: Vec<TriboPoint>, profile: bool) -> Result<(TriboProblem, Diagnosis)> {
+pub fn diagnose_tribology(
+    points: Vec<TriboPoint>,
+    profile: bool,
+) -> Result<(TriboProblem, Diagnosis)> {
     let pb = TriboProblem::new(points);
     let d = crate::diagnose::run(&pb, &|t, m, r| pb.locate(t, m, r), profile)?;
     Ok((pb, d))
@@ -196,14 +256,29 @@ impl TriboProblem {
                 x_label: "F_n (N)".into(),
                 y_label: "(mu_p - model)/sigma".into(),
                 log_x: true,
-                series: vec![Series { label: String::new(), color: 0, style: Style::Points, xy: self.points.iter().zip(&r).map(|(p, r)| (p.f_n, *r)).collect() }],
+                series: vec![Series {
+                    label: String::new(),
+                    color: 0,
+                    style: Style::Points,
+                    xy: self
+                        .points
+                        .iter()
+                        .zip(&r)
+                        .map(|(p, r)| (p.f_n, *r))
+                        .collect(),
+                }],
             },
             Panel {
                 title: "mu_p residual vs V/F_n".into(),
                 x_label: "V/F_n (m/s/N)".into(),
                 y_label: "(mu_p - model)/sigma".into(),
                 log_x: true,
-                series: vec![Series { label: String::new(), color: 1, style: Style::Points, xy: x.iter().zip(&r).map(|(a, b)| (*a, *b)).collect() }],
+                series: vec![Series {
+                    label: String::new(),
+                    color: 1,
+                    style: Style::Points,
+                    xy: x.iter().zip(&r).map(|(a, b)| (*a, *b)).collect(),
+                }],
             },
         ];
         let mut groups: Vec<(f64, f64)> = self.points.iter().map(|p| (p.d, p.b)).collect();
@@ -211,18 +286,42 @@ impl TriboProblem {
         groups.dedup();
         let mut panels = Vec::new();
         for &(dd, bb) in &groups {
-            let idx: Vec<usize> = (0..self.points.len()).filter(|k| self.points[*k].d == dd && self.points[*k].b == bb).collect();
+            let idx: Vec<usize> = (0..self.points.len())
+                .filter(|k| self.points[*k].d == dd && self.points[*k].b == bb)
+                .collect();
             let mut order = idx.clone();
             order.sort_by(|a, b| x[*a].total_cmp(&x[*b]));
-            let mut series = vec![Series { label: "data".into(), color: 0, style: Style::Points, xy: idx.iter().map(|k| (x[*k], self.points[*k].mu_p)).collect() }];
-            for (theta, mech, style, color) in [(&d.theta_before, None, Style::Dashed, 3), (&d.theta_after, d.accepted_index, Style::Line, 2)] {
+            let mut series = vec![Series {
+                label: "data".into(),
+                color: 0,
+                style: Style::Points,
+                xy: idx.iter().map(|k| (x[*k], self.points[*k].mu_p)).collect(),
+            }];
+            for (theta, mech, style, color) in [
+                (&d.theta_before, None, Style::Dashed, 3),
+                (&d.theta_after, d.accepted_index, Style::Line, 2),
+            ] {
                 if style == Style::Line && mech.is_none() {
                     continue;
                 }
-                let xy = order.iter().map(|k| self.predict(theta, mech, *k).map(|(m, _)| (x[*k], m))).collect::<Result<Vec<_>>>()?;
-                series.push(Series { label: String::new(), color, style, xy });
+                let xy = order
+                    .iter()
+                    .map(|k| self.predict(theta, mech, *k).map(|(m, _)| (x[*k], m)))
+                    .collect::<Result<Vec<_>>>()?;
+                series.push(Series {
+                    label: String::new(),
+                    color,
+                    style,
+                    xy,
+                });
             }
-            panels.push(Panel { title: format!("d = {} mm, b = {} nm", dd * 1e3, (bb * 1e9).round()), x_label: "V/F_n".into(), y_label: "mu_p".into(), log_x: true, series });
+            panels.push(Panel {
+                title: format!("d = {} mm, b = {} nm", dd * 1e3, (bb * 1e9).round()),
+                x_label: "V/F_n".into(),
+                y_label: "mu_p".into(),
+                log_x: true,
+                series,
+            });
         }
         Ok(vec![
             Figure { file: "residual_map.svg".into(), caption: "Error-normalised residuals of the base fit.".into(), columns: 2, panels: panels_res },

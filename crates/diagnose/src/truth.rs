@@ -33,15 +33,25 @@ const N_SAMPLES: usize = 256;
 pub enum Hidden {
     None,
     /// Log-width σ of the lognormal spread of contact lubrication numbers.
-    ContactDistribution { sigma: f64 },
+    ContactDistribution {
+        sigma: f64,
+    },
     /// Cohesive force of a d = 1 mm pair with b ≫ B, in mN.
-    Cohesion { f_c_inf_mn: f64 },
+    Cohesion {
+        f_c_inf_mn: f64,
+    },
     /// Log-width of the lognormal spread of coating thickness over grains (mean kept).
-    CoatingHeterogeneity { sigma_b: f64 },
+    CoatingHeterogeneity {
+        sigma_b: f64,
+    },
     /// Total slip length at the two plates, in grain diameters.
-    WallSlip { s: f64 },
+    WallSlip {
+        s: f64,
+    },
     /// Contact compliance 1/E in MPa⁻¹.
-    ParticleStiffness { compliance_per_mpa: f64 },
+    ParticleStiffness {
+        compliance_per_mpa: f64,
+    },
 }
 
 impl Hidden {
@@ -53,7 +63,9 @@ impl Hidden {
             "cohesion" => Hidden::Cohesion { f_c_inf_mn: x },
             "coating_heterogeneity" => Hidden::CoatingHeterogeneity { sigma_b: x },
             "wall_slip" => Hidden::WallSlip { s: x },
-            "particle_stiffness" => Hidden::ParticleStiffness { compliance_per_mpa: x },
+            "particle_stiffness" => Hidden::ParticleStiffness {
+                compliance_per_mpa: x,
+            },
             _ => return None,
         })
     }
@@ -85,11 +97,11 @@ impl Hidden {
     /// Strengths documented in `docs/diagnose.md` (identification targets hold at these).
     pub fn documented_strength(name: &str) -> Option<f64> {
         Some(match name {
-            "contact_distribution" => 1.2,
-            "cohesion" => 0.3,
-            "coating_heterogeneity" => 0.8,
+            "contact_distribution" => 1.0,
+            "cohesion" => 0.03,
+            "coating_heterogeneity" => 1.0,
             "wall_slip" => 2.0,
-            "particle_stiffness" => 0.1,
+            "particle_stiffness" => 0.05,
             _ => return None,
         })
     }
@@ -145,11 +157,7 @@ fn closure_at(mu_p: f64, m: &TruthMaterial) -> [f64; 5] {
     let a2 = MU_DRY * MU_DRY;
     let x2 = mu_p.max(0.0).powi(2);
     let weight = (x2 * (a2 + K2)) / (a2 * (x2 + K2));
-    let mut out = [0.0; 5];
-    for k in 0..5 {
-        out[k] = m.zero[k] * (1.0 - weight) + m.dry[k] * weight;
-    }
-    out
+    std::array::from_fn(|k| m.zero[k] * (1.0 - weight) + m.dry[k] * weight)
 }
 
 /// eqs. (2)–(3).
@@ -166,8 +174,18 @@ fn stratified_normals(rng: &mut Rng, n: usize) -> Vec<f64> {
         .collect()
 }
 
+#[allow(clippy::too_many_arguments)]
 /// The noise-free truth at one condition: P (Pa), nominal I, b (m), d (m), h (m).
-pub fn truth_point(p: f64, i_nom: f64, b: f64, d: f64, h: f64, hidden: Hidden, m: &TruthMaterial, rng: &mut Rng) -> (f64, f64) {
+pub fn truth_point(
+    p: f64,
+    i_nom: f64,
+    b: f64,
+    d: f64,
+    h: f64,
+    hidden: Hidden,
+    m: &TruthMaterial,
+    rng: &mut Rng,
+) -> (f64, f64) {
     // Nominal shear rate from the plate speed U = γ̇_nom h.
     let gdot_nom = i_nom * (p / RHO).sqrt() / d;
     let u_plate = gdot_nom * h;
@@ -186,7 +204,10 @@ pub fn truth_point(p: f64, i_nom: f64, b: f64, d: f64, h: f64, hidden: Hidden, m
         Hidden::ContactDistribution { sigma } if b > 0.0 => {
             let z = stratified_normals(rng, N_SAMPLES);
             let l = lub_number(b);
-            z.iter().map(|z| friction(l * (sigma * z).exp(), b_tilde, m)).sum::<f64>() / N_SAMPLES as f64
+            z.iter()
+                .map(|z| friction(l * (sigma * z).exp(), b_tilde, m))
+                .sum::<f64>()
+                / N_SAMPLES as f64
         }
         Hidden::CoatingHeterogeneity { sigma_b } if b > 0.0 => {
             let z = stratified_normals(rng, N_SAMPLES);
@@ -256,7 +277,12 @@ impl Default for Campaign {
 }
 
 /// Writes a synthetic campaign: noisy points with their true σ in `mu_err`, `phi_err`.
-pub fn synth_rheology(hidden: Hidden, m: &TruthMaterial, c: &Campaign, seed: u64) -> Vec<RheoPoint> {
+pub fn synth_rheology(
+    hidden: Hidden,
+    m: &TruthMaterial,
+    c: &Campaign,
+    seed: u64,
+) -> Vec<RheoPoint> {
     let mut rng = Rng::new(seed);
     let mut out = Vec::new();
     let mut curve = 0usize;
@@ -301,9 +327,13 @@ pub fn synth_rheology(hidden: Hidden, m: &TruthMaterial, c: &Campaign, seed: u64
 pub enum TriboHidden {
     None,
     /// Hydrodynamic (Stribeck) rise: μ gains k √(𝓛/𝓛*∞).
-    StribeckRise { k: f64 },
+    StribeckRise {
+        k: f64,
+    },
     /// μ_p multiplied by (F_n / 0.1 N)^n.
-    LoadDependence { n: f64 },
+    LoadDependence {
+        n: f64,
+    },
 }
 
 impl TriboHidden {
@@ -371,7 +401,11 @@ fn tribo_friction(l: f64, b: f64, m: &TriboMaterial) -> f64 {
 /// Noise-free four-ball friction at (F_n, V, b).
 pub fn tribo_truth(f_n: f64, v: f64, b: f64, hidden: TriboHidden, m: &TriboMaterial) -> f64 {
     let l = ETA * v * b / f_n; // eq. (5)
-    let base = if b > 0.0 { tribo_friction(l, b, m) } else { m.mu_dry };
+    let base = if b > 0.0 {
+        tribo_friction(l, b, m)
+    } else {
+        m.mu_dry
+    };
     match hidden {
         TriboHidden::None => base,
         // A viscous film adds a shear force growing like the square root of the Hersey number.
@@ -388,7 +422,9 @@ pub fn synth_tribology(hidden: TriboHidden, m: &TriboMaterial, seed: u64) -> Vec
     let mut out = Vec::new();
     for d_mm in [3.0, 7.0] {
         for b_nm in [0.0, 100.0, 300.0, 600.0] {
-            let mut conds: Vec<(f64, f64)> = (0..8).map(|k| (0.01 * 10f64.powf(2.0 * k as f64 / 7.0), 1e-3)).collect();
+            let mut conds: Vec<(f64, f64)> = (0..8)
+                .map(|k| (0.01 * 10f64.powf(2.0 * k as f64 / 7.0), 1e-3))
+                .collect();
             conds.extend((0..6).map(|k| (0.1, 1e-4 * 10f64.powf(2.0 * k as f64 / 5.0))));
             for (f_n, v) in conds {
                 let f_n = f_n * (1.0 + 0.05 * (rng.uniform() - 0.5));

@@ -8,7 +8,9 @@ use serde::Serialize;
 
 use crate::error::Result;
 use crate::models::BaseKind;
-use crate::truth::{synth_rheology, synth_tribology, Campaign, Hidden, TriboHidden, TriboMaterial, TruthMaterial};
+use crate::truth::{
+    synth_rheology, synth_tribology, Campaign, Hidden, TriboHidden, TriboMaterial, TruthMaterial,
+};
 
 /// One diagnosed synthetic data set.
 #[derive(Clone, Debug, Serialize)]
@@ -27,29 +29,44 @@ pub struct Trial {
 
 /// Rheology trial.
 pub fn rheology_trial(name: &str, strength: f64, seed: u64, profile: bool) -> Result<Trial> {
-    let hidden = Hidden::from_name(name, strength).ok_or_else(|| crate::DiagnoseError::InvalidParameter {
-        name: "mechanism".into(),
-        value: name.into(),
-        reason: "unknown".into(),
+    let hidden = Hidden::from_name(name, strength).ok_or_else(|| {
+        crate::DiagnoseError::InvalidParameter {
+            name: "mechanism".into(),
+            value: name.into(),
+            reason: "unknown".into(),
+        }
     })?;
-    let pts = synth_rheology(hidden, &TruthMaterial::default(), &Campaign::default(), seed);
+    let pts = synth_rheology(
+        hidden,
+        &TruthMaterial::default(),
+        &Campaign::default(),
+        seed,
+    );
     let (_, d) = crate::rheo::diagnose_rheology(pts, BaseKind::MeanField, 0.9, profile)?;
     Ok(finish(name, strength, seed, hidden.reported_value(), &d))
 }
 
 /// Tribology trial.
 pub fn tribology_trial(name: &str, strength: f64, seed: u64, profile: bool) -> Result<Trial> {
-    let hidden = TriboHidden::from_name(name, strength).ok_or_else(|| crate::DiagnoseError::InvalidParameter {
-        name: "mechanism".into(),
-        value: name.into(),
-        reason: "unknown".into(),
+    let hidden = TriboHidden::from_name(name, strength).ok_or_else(|| {
+        crate::DiagnoseError::InvalidParameter {
+            name: "mechanism".into(),
+            value: name.into(),
+            reason: "unknown".into(),
+        }
     })?;
     let pts = synth_tribology(hidden, &TriboMaterial::default(), seed);
     let (_, d) = crate::tribo::diagnose_tribology(pts, profile)?;
     Ok(finish(name, strength, seed, hidden.reported_value(), &d))
 }
 
-fn finish(name: &str, strength: f64, seed: u64, true_value: Option<f64>, d: &crate::diagnose::Diagnosis) -> Trial {
+fn finish(
+    name: &str,
+    strength: f64,
+    seed: u64,
+    true_value: Option<f64>,
+    d: &crate::diagnose::Diagnosis,
+) -> Trial {
     let ci = d.candidates.iter().find(|c| c.accepted).map(|c| c.ci95);
     let covered = match (true_value, ci, d.mechanism == name) {
         (Some(v), Some(ci), true) => Some(v >= ci[0] && v <= ci[1]),
@@ -71,7 +88,7 @@ fn finish(name: &str, strength: f64, seed: u64, true_value: Option<f64>, d: &cra
 /// Aggregate figures of a set of trials.
 #[derive(Clone, Debug, Serialize)]
 pub struct Summary {
-    /// confusion[truth][identified] = count.
+    /// `confusion[truth][identified]` = count.
     pub confusion: BTreeMap<String, BTreeMap<String, usize>>,
     pub n_mechanism_trials: usize,
     pub n_null_trials: usize,
@@ -87,14 +104,24 @@ pub struct Summary {
 pub fn summarise(trials: &[Trial]) -> Summary {
     let mut confusion: BTreeMap<String, BTreeMap<String, usize>> = BTreeMap::new();
     for t in trials {
-        *confusion.entry(t.truth.clone()).or_default().entry(t.identified.clone()).or_default() += 1;
+        *confusion
+            .entry(t.truth.clone())
+            .or_default()
+            .entry(t.identified.clone())
+            .or_default() += 1;
     }
     let mech: Vec<&Trial> = trials.iter().filter(|t| t.truth != "none").collect();
     let nulls: Vec<&Trial> = trials.iter().filter(|t| t.truth == "none").collect();
     let correct = mech.iter().filter(|t| t.identified == t.truth).count();
     let fp = nulls.iter().filter(|t| t.identified != "none").count();
     let cov: Vec<bool> = trials.iter().filter_map(|t| t.covered).collect();
-    let ratio = |a: usize, b: usize| if b == 0 { f64::NAN } else { a as f64 / b as f64 };
+    let ratio = |a: usize, b: usize| {
+        if b == 0 {
+            f64::NAN
+        } else {
+            a as f64 / b as f64
+        }
+    };
     Summary {
         confusion,
         n_mechanism_trials: mech.len(),

@@ -61,7 +61,8 @@ fn max_diff(hidden: Hidden, mech: Option<(Mechanism, f64)>) -> (f64, f64) {
     let mut rng = Rng::new(5);
     let (mut dmu, mut dphi) = (0.0f64, 0.0f64);
     for pt in grid() {
-        let (mu_t, phi_t) = truth_point(pt.p, pt.i, pt.b, pt.d, pt.h.unwrap(), hidden, &m, &mut rng);
+        let (mu_t, phi_t) =
+            truth_point(pt.p, pt.i, pt.b, pt.d, pt.h.unwrap(), hidden, &m, &mut rng);
         let c = fam.predict(&closure, &bp, mech, &pt).unwrap();
         dmu = dmu.max((mu_t - c.mu).abs());
         dphi = dphi.max((phi_t - c.phi).abs());
@@ -77,9 +78,15 @@ fn base_physics_agrees() {
 
 #[test]
 fn spreads_agree_within_sampling_error() {
-    let (dmu, dphi) = max_diff(Hidden::ContactDistribution { sigma: 1.2 }, Some((Mechanism::ContactDistribution, 1.44)));
+    let (dmu, dphi) = max_diff(
+        Hidden::ContactDistribution { sigma: 1.2 },
+        Some((Mechanism::ContactDistribution, 1.44)),
+    );
     assert!(dmu < 1e-3 && dphi < 3e-4, "contact {dmu} {dphi}");
-    let (dmu, dphi) = max_diff(Hidden::CoatingHeterogeneity { sigma_b: 0.8 }, Some((Mechanism::CoatingHeterogeneity, 0.64)));
+    let (dmu, dphi) = max_diff(
+        Hidden::CoatingHeterogeneity { sigma_b: 0.8 },
+        Some((Mechanism::CoatingHeterogeneity, 0.64)),
+    );
     assert!(dmu < 1e-3 && dphi < 3e-4, "coating {dmu} {dphi}");
     // And the spreads matter: without the mechanism the difference is far larger.
     let (dmu0, _) = max_diff(Hidden::ContactDistribution { sigma: 1.2 }, None);
@@ -88,13 +95,24 @@ fn spreads_agree_within_sampling_error() {
 
 #[test]
 fn first_order_mechanisms_agree() {
-    let (dmu, dphi) = max_diff(Hidden::WallSlip { s: 2.0 }, Some((Mechanism::WallSlip, 2.0)));
+    let (dmu, dphi) = max_diff(
+        Hidden::WallSlip { s: 2.0 },
+        Some((Mechanism::WallSlip, 2.0)),
+    );
     assert!(dmu < 1e-12 && dphi < 1e-12, "slip {dmu} {dphi}");
     // Cohesion 0.03 mN: C ≤ 0.04, the linear and resummed forms differ by ≤ K_φ² C² φ ~ 3e-4.
-    let (dmu, dphi) = max_diff(Hidden::Cohesion { f_c_inf_mn: 0.03 }, Some((Mechanism::Cohesion, 0.03)));
+    let (dmu, dphi) = max_diff(
+        Hidden::Cohesion { f_c_inf_mn: 0.03 },
+        Some((Mechanism::Cohesion, 0.03)),
+    );
     assert!(dmu < 1e-12 && dphi < 5e-4, "cohesion {dmu} {dphi}");
     // E = 20 MPa: (P/E)^{2/3} ≤ 0.0034 at 4 kPa; second-order terms ≤ 1e-4.
     let a = Mechanism::ParticleStiffness.from_reported(2e7);
-    let (dmu, dphi) = max_diff(Hidden::ParticleStiffness { compliance_per_mpa: 0.05 }, Some((Mechanism::ParticleStiffness, a)));
+    let (dmu, dphi) = max_diff(
+        Hidden::ParticleStiffness {
+            compliance_per_mpa: 0.05,
+        },
+        Some((Mechanism::ParticleStiffness, a)),
+    );
     assert!(dmu < 1e-4 && dphi < 1e-4, "stiffness {dmu} {dphi}");
 }

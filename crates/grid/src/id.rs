@@ -9,7 +9,7 @@
 //!    32-byte blake3 digest of the closure table file;
 //! 5. `meanfield_ext` only: α, β, f_coeff, f_exponent;
 //! 6. `dem` only: pressure_Pa, diameter_m, cell_x_d, cell_y_d, height_d, polydispersity,
-//!    min_strain, strain_budget (f64 bits), seed (u64 LE), friction (byte 0 = coated, or byte 1
+//!    min_strain, strain_budget, window_strain (f64 bits), seed (u64 LE), friction (byte 0 = coated, or byte 1
 //!    and μ_p bits), cohesion (f64 bits). `threads` is excluded: the DEM is bitwise
 //!    deterministic in the number of threads.
 //!
@@ -126,6 +126,8 @@ pub struct CanonicalDem {
     pub min_strain: f64,
     /// Strain budget.
     pub strain_budget: f64,
+    /// Averaging window (strain).
+    pub window_strain: f64,
     /// Packing seed.
     pub seed: u64,
     /// `"coated"` or `"constant:<mu_p>"`.
@@ -157,6 +159,7 @@ pub fn canonical(grid: &Grid, p: &Point) -> Canonical {
             polydispersity: d.polydispersity,
             min_strain: d.min_strain,
             strain_budget: d.strain_budget,
+            window_strain: d.window_strain,
             seed: d.seed,
             friction: match d.friction {
                 DemFriction::Coated => "coated".to_string(),
@@ -220,6 +223,7 @@ pub fn canonical_bytes(grid: &Grid, p: &Point) -> Vec<u8> {
                 d.polydispersity,
                 d.min_strain,
                 d.strain_budget,
+                d.window_strain,
             ] {
                 f(&mut b, x);
             }

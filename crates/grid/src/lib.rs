@@ -148,13 +148,15 @@ pub struct DemSettings {
     pub min_strain: f64,
     /// Strain after which a point that is not steady gives up (`not_steady`).
     pub strain_budget: f64,
+    /// Averaging window (strain) of the measurements and of the steady-state test.
+    pub window_strain: f64,
     /// Seed of the packing.
     pub seed: u64,
     /// Threads of one DEM point (not part of the id: the DEM is bitwise deterministic in threads).
     pub threads: usize,
     /// Interparticle friction.
     pub friction: DemFriction,
-    /// Cohesion parameter passed to the engine (0 = none).
+    /// Cohesion: pull-off force F_c between touching grains (N); 0 = none.
     pub cohesion: f64,
 }
 
@@ -168,7 +170,8 @@ impl Default for DemSettings {
             height_d: 6.0,
             polydispersity: 0.1,
             min_strain: 2.0,
-            strain_budget: 20.0,
+            strain_budget: 10.0,
+            window_strain: 2.0,
             seed: 1,
             threads: 1,
             friction: DemFriction::Coated,

@@ -27,6 +27,7 @@ const DEM_KEYS: &[&str] = &[
     "polydispersity",
     "min_strain",
     "strain_budget",
+    "window_strain",
     "seed",
     "threads",
     "friction",
@@ -440,8 +441,8 @@ fn dem(ctx: &Ctx, node: &MarkedYaml) -> Result<DemSettings, GridError> {
                     "pressure_Pa" => d.pressure_pa = x,
                     "diameter_m" if x <= 0.0 => return bad("diameter must be > 0 m"),
                     "diameter_m" => d.diameter_m = x,
-                    "cell_x_d" | "cell_y_d" if x < 3.0 => {
-                        return bad("a periodic cell must be at least 3 diameters wide")
+                    "cell_x_d" | "cell_y_d" if x < 4.0 => {
+                        return bad("a periodic cell must be at least 4 diameters wide")
                     }
                     "cell_x_d" => d.cell_x_d = x,
                     "cell_y_d" => d.cell_y_d = x,
@@ -455,20 +456,25 @@ fn dem(ctx: &Ctx, node: &MarkedYaml) -> Result<DemSettings, GridError> {
                     "min_strain" => d.min_strain = x,
                     "strain_budget" if x <= 0.0 => return bad("strain_budget must be > 0"),
                     "strain_budget" => d.strain_budget = x,
+                    "window_strain" if x <= 0.0 => return bad("window_strain must be > 0"),
+                    "window_strain" => d.window_strain = x,
                     "cohesion" if x < 0.0 => return bad("cohesion must be >= 0"),
                     _ => d.cohesion = x,
                 }
             }
         }
     }
-    if d.strain_budget < d.min_strain {
+    if d.strain_budget < d.min_strain + d.window_strain {
         let n = get(&es, "strain_budget").unwrap_or(node);
         return Err(range_err(
             ctx,
             n,
             "dem.strain_budget",
             d.strain_budget,
-            &format!("must be >= min_strain = {}", d.min_strain),
+            &format!(
+                "must be >= min_strain + window_strain = {}",
+                d.min_strain + d.window_strain
+            ),
         ));
     }
     Ok(d)

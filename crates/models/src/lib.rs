@@ -22,7 +22,7 @@ pub enum ModelError {
     /// The physics refused the grid's settings (before any point ran).
     #[error("invalid physics settings: {0}")]
     Physics(#[from] sweep_physics::PhysicsError),
-    /// A model this build cannot evaluate.
+    /// A model this build cannot evaluate (kept for builds without a DEM engine).
     #[error("model `{model}` is unavailable: {reason}")]
     Unavailable {
         /// The model.
@@ -209,6 +209,11 @@ impl Evaluator {
             ),
             Err(e) => PointResult::failed(e, dt),
         }
+    }
+
+    /// DEM packings compacted so far (the content-addressed cache; 0 without DEM).
+    pub fn dem_packings(&self) -> usize {
+        self.dem.as_ref().map_or(0, |d| d.packings())
     }
 
     /// Evaluates a batch of points (in order).

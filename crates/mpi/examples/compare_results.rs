@@ -34,7 +34,10 @@ fn load(dir: &Path) -> Result<BTreeMap<String, StoredRow>, String> {
 }
 
 fn key(r: &StoredRow) -> String {
-    let b = |x: Option<f64>| x.map(|v| format!("{:016x}", v.to_bits())).unwrap_or_else(|| "null".into());
+    let b = |x: Option<f64>| {
+        x.map(|v| format!("{:016x}", v.to_bits()))
+            .unwrap_or_else(|| "null".into())
+    };
     format!(
         "{} {} {:?} mu={} phi={} mu_p_eff={} status={} error={:?} mu_dry={:016x} mu_lub_inf={:016x}",
         r.sweep,
@@ -93,7 +96,9 @@ fn main() -> ExitCode {
     for (id, ra) in &a {
         match b.get(id) {
             None => diffs.push(format!("{id}: only in {}", args[0])),
-            Some(rb) if key(ra) != key(rb) => diffs.push(format!("{id}:\n  {}\n  {}", key(ra), key(rb))),
+            Some(rb) if key(ra) != key(rb) => {
+                diffs.push(format!("{id}:\n  {}\n  {}", key(ra), key(rb)))
+            }
             Some(_) => {}
         }
     }
@@ -101,7 +106,10 @@ fn main() -> ExitCode {
         diffs.push(format!("{id}: only in {}", args[1]));
     }
     if diffs.is_empty() {
-        println!("identical: {} points, same ids and bit-identical values", a.len());
+        println!(
+            "identical: {} points, same ids and bit-identical values",
+            a.len()
+        );
         ExitCode::SUCCESS
     } else {
         eprintln!("{} differences (first 10):", diffs.len());

@@ -56,7 +56,11 @@ pub fn describe(index: Option<u64>) -> String {
 /// The grid index at which to inject a panic, from `SWEEP_MPI_FAIL_AT_POINT` (tests of the
 /// abort path). Read once.
 pub fn injected_failure_at() -> Option<u64> {
-    *FAIL_AT.get_or_init(|| std::env::var("SWEEP_MPI_FAIL_AT_POINT").ok().and_then(|v| v.trim().parse().ok()))
+    *FAIL_AT.get_or_init(|| {
+        std::env::var("SWEEP_MPI_FAIL_AT_POINT")
+            .ok()
+            .and_then(|v| v.trim().parse().ok())
+    })
 }
 
 /// Install a panic hook that prints the rank and the point, then calls `MPI_Abort` on
@@ -72,15 +76,24 @@ pub fn install_panic_hook(rank: u32) {
             .map(|s| s.to_string())
             .or_else(|| info.payload().downcast_ref::<String>().cloned())
             .unwrap_or_else(|| "panic".to_string());
-        let loc = info.location().map(|l| format!(" at {}:{}", l.file(), l.line())).unwrap_or_default();
-        eprintln!("sweep mpi: rank {rank} panicked on {}: {msg}{loc}; aborting the job", describe_current());
+        let loc = info
+            .location()
+            .map(|l| format!(" at {}:{}", l.file(), l.line()))
+            .unwrap_or_default();
+        eprintln!(
+            "sweep mpi: rank {rank} panicked on {}: {msg}{loc}; aborting the job",
+            describe_current()
+        );
         abort_world(ABORT_CODE);
     }));
 }
 
 /// Print `error` naming this rank and its point, then abort every rank.
 pub fn fail(rank: u32, error: &dyn std::fmt::Display) -> ! {
-    eprintln!("sweep mpi: rank {rank} failed on {}: {error}; aborting the job", describe_current());
+    eprintln!(
+        "sweep mpi: rank {rank} failed on {}: {error}; aborting the job",
+        describe_current()
+    );
     abort_world(ABORT_CODE)
 }
 

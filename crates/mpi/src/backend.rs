@@ -32,7 +32,10 @@ pub struct GridJob {
 }
 
 fn grid_err(path: &str, e: impl std::fmt::Display) -> Error {
-    Error::Grid { path: PathBuf::from(path), detail: e.to_string() }
+    Error::Grid {
+        path: PathBuf::from(path),
+        detail: e.to_string(),
+    }
 }
 
 impl GridJob {
@@ -59,7 +62,9 @@ impl Job for GridJob {
     }
 
     fn heavy(&self, index: u64) -> bool {
-        self.grid.point(index).is_some_and(|p| p.model == Model::Dem)
+        self.grid
+            .point(index)
+            .is_some_and(|p| p.model == Model::Dem)
     }
 
     fn evaluate(&self, index: u64) -> Result<PointResult, Error> {
@@ -86,20 +91,32 @@ impl Backend for GridBackend {
 
     fn open(config: &Config) -> Result<Opened<GridJob, PartSink>, Error> {
         let path = &config.grid;
-        let grid = Grid::from_file(path).map_err(|e| Error::Grid { path: path.clone(), detail: e.to_string() })?;
+        let grid = Grid::from_file(path).map_err(|e| Error::Grid {
+            path: path.clone(),
+            detail: e.to_string(),
+        })?;
         grid.check_limit(config.max_points.unwrap_or(DEFAULT_MAX_POINTS))
-            .map_err(|e| Error::Grid { path: path.clone(), detail: e.to_string() })?;
+            .map_err(|e| Error::Grid {
+                path: path.clone(),
+                detail: e.to_string(),
+            })?;
         let out = match (&config.out, &grid.output) {
             (Some(o), _) => o.clone(),
             (None, Some(o)) => o.clone(),
             (None, None) => {
                 return Err(Error::Grid {
                     path: path.clone(),
-                    detail: "no `output:` in the grid and no --out given".into(),
+                    detail: format!(
+                        "{}: no `output:` in the grid and no --out given",
+                        path.display()
+                    ),
                 })
             }
         };
-        let base = path.parent().map(Path::to_path_buf).unwrap_or_else(|| PathBuf::from("."));
+        let base = path
+            .parent()
+            .map(Path::to_path_buf)
+            .unwrap_or_else(|| PathBuf::from("."));
         let base = std::path::absolute(&base).unwrap_or(base);
         let setup = encode_setup(&grid.file, &base, &grid.text);
         let job = GridJob::build(grid)?;
@@ -111,7 +128,15 @@ impl Backend for GridBackend {
         let remaining = total - already;
         let pending = Box::new((0..total).filter(move |&i| !done.get(i)));
         let sink = PartSink::new(&job.grid, out.clone());
-        Ok(Opened { setup, job, pending, remaining, total, sink, out })
+        Ok(Opened {
+            setup,
+            job,
+            pending,
+            remaining,
+            total,
+            sink,
+            out,
+        })
     }
 
     fn from_setup(setup: &[u8]) -> Result<GridJob, Error> {
@@ -134,7 +159,9 @@ impl Bits {
     }
     /// Whether `i` is set.
     pub fn get(&self, i: u64) -> bool {
-        self.0.get((i / 64) as usize).is_some_and(|w| w & (1 << (i % 64)) != 0)
+        self.0
+            .get((i / 64) as usize)
+            .is_some_and(|w| w & (1 << (i % 64)) != 0)
     }
     /// Set `i`; true if it was not set.
     fn set(&mut self, i: u64) -> bool {
@@ -153,17 +180,39 @@ pub fn reconcile(grid: &Grid, out: &Path) -> Result<(Bits, u64, Vec<String>), Er
     let mut done = Bits::new(grid.len());
     let mut count = 0;
     let mut warnings = Vec::new();
-    let files = sweep_store::list_parts(out)
-        .map_err(|e| Error::Store { path: out.to_path_buf(), detail: e.to_string() })?;
+    let files = sweep_store::list_parts(out).map_err(|e| Error::Store {
+        path: out.to_path_buf(),
+        detail: e.to_string(),
+    })?;
     if files.is_empty() {
         return Ok((done, 0, warnings));
     }
     // Coordinate → position on each axis, by bits (ids hash bits, so matching is by bits too).
-    let axis = |v: &[f64]| -> HashMap<u64, u64> { v.iter().enumerate().map(|(k, x)| (x.to_bits(), k as u64)).collect() };
+    let axis = |v: &[f64]| -> HashMap<u64, u64> {
+        v.iter()
+            .enumerate()
+            .map(|(k, x)| (x.to_bits(), k as u64))
+            .collect()
+    };
     let a = &grid.axes;
-    let maps = [axis(&a.p_over_pstar), axis(&a.b_tilde), axis(&a.delta_l), axis(&a.i)];
-    let lens = [a.p_over_pstar.len() as u64, a.b_tilde.len() as u64, a.delta_l.len() as u64, a.i.len() as u64];
-    let models: HashMap<Model, u64> = grid.models.iter().enumerate().map(|(k, m)| (*m, k as u64)).collect();
+    let maps = [
+        axis(&a.p_over_pstar),
+        axis(&a.b_tilde),
+        axis(&a.delta_l),
+        axis(&a.i),
+    ];
+    let lens = [
+        a.p_over_pstar.len() as u64,
+        a.b_tilde.len() as u64,
+        a.delta_l.len() as u64,
+        a.i.len() as u64,
+    ];
+    let models: HashMap<Model, u64> = grid
+        .models
+        .iter()
+        .enumerate()
+        .map(|(k, m)| (*m, k as u64))
+        .collect();
     for f in files {
         let k = match sweep_store::read_keys(&f) {
             Ok(k) => k,
@@ -173,11 +222,15 @@ pub fn reconcile(grid: &Grid, out: &Path) -> Result<(Bits, u64, Vec<String>), Er
             }
         };
         'rows: for r in 0..k.point_id.len() {
-            let Some(&m) = models.get(&k.model[r]) else { continue };
+            let Some(&m) = models.get(&k.model[r]) else {
+                continue;
+            };
             let c = [k.p_over_pstar[r], k.b_tilde[r], k.delta_l[r], k.i[r]];
             let mut idx = m;
             for d in 0..4 {
-                let Some(&pos) = maps[d].get(&c[d].to_bits()) else { continue 'rows };
+                let Some(&pos) = maps[d].get(&c[d].to_bits()) else {
+                    continue 'rows;
+                };
                 idx = idx * lens[d] + pos;
             }
             let Some(p) = grid.point(idx) else { continue };
@@ -223,7 +276,8 @@ impl Sink<PointResult> for PartSink {
         })?;
         let id = self.grid.point_id(&p);
         let ph = &self.grid.physics;
-        self.rows.push(&id, &self.grid.name, &p, ph.mu_dry, ph.mu_lub_inf, &r);
+        self.rows
+            .push(&id, &self.grid.name, &p, ph.mu_dry, ph.mu_lub_inf, &r);
         Ok(())
     }
 
@@ -236,8 +290,11 @@ impl Sink<PointResult> for PartSink {
             return Ok(());
         }
         let rows = std::mem::take(&mut self.rows);
-        let path = sweep_store::write_part(&self.out, &self.meta, rows)
-            .map_err(|e| Error::Store { path: self.out.clone(), detail: e.to_string() })?;
+        let path =
+            sweep_store::write_part(&self.out, &self.meta, rows).map_err(|e| Error::Store {
+                path: self.out.clone(),
+                detail: e.to_string(),
+            })?;
         self.parts.push(path);
         Ok(())
     }
@@ -269,11 +326,15 @@ impl Wire for PointResult {
             o.push(u8::from(d.steady));
             put_f64(o, d.pressure_pa);
             put_f64(o, d.diameter_m);
-            put_opt(o, d.contact_fit.as_ref(), |o, (a, b, c): &(f64, f64, f64)| {
-                put_f64(o, *a);
-                put_f64(o, *b);
-                put_f64(o, *c);
-            });
+            put_opt(
+                o,
+                d.contact_fit.as_ref(),
+                |o, (a, b, c): &(f64, f64, f64)| {
+                    put_f64(o, *a);
+                    put_f64(o, *b);
+                    put_f64(o, *c);
+                },
+            );
         });
     }
 
@@ -283,7 +344,10 @@ impl Wire for PointResult {
             1 => Status::NotSteady,
             2 => Status::Failed,
             b => {
-                return Err(Error::Wire { message: "results", detail: format!("status code {b}") });
+                return Err(Error::Wire {
+                    message: "results",
+                    detail: format!("status code {b}"),
+                });
             }
         };
         let mu = r.opt("mu", |r| r.f64("mu"))?;
@@ -302,13 +366,22 @@ impl Wire for PointResult {
                 steady: r.u8("steady")? != 0,
                 pressure_pa: r.f64("pressure_Pa")?,
                 diameter_m: r.f64("diameter_m")?,
-                contact_fit: r.opt("contact_fit", |r| Ok((r.f64("alpha")?, r.f64("beta")?, r.f64("peak")?)))?,
+                contact_fit: r.opt("contact_fit", |r| {
+                    Ok((r.f64("alpha")?, r.f64("beta")?, r.f64("peak")?))
+                })?,
             })
         })?;
-        Ok(PointResult { status, mu, phi, mu_p_eff, error, wall_time_s, dem })
+        Ok(PointResult {
+            status,
+            mu,
+            phi,
+            mu_p_eff,
+            error,
+            wall_time_s,
+            dem,
+        })
     }
 }
-
 
 #[cfg(test)]
 mod tests {
@@ -321,7 +394,15 @@ mod tests {
     #[test]
     fn point_results_round_trip_bit_exactly() {
         let cases = [
-            PointResult { status: Status::Ok, mu: Some(0.1 + 0.2), phi: Some(0.58), mu_p_eff: Some(1e-300), error: None, wall_time_s: 1.5e-6, dem: None },
+            PointResult {
+                status: Status::Ok,
+                mu: Some(0.1 + 0.2),
+                phi: Some(0.58),
+                mu_p_eff: Some(1e-300),
+                error: None,
+                wall_time_s: 1.5e-6,
+                dem: None,
+            },
             PointResult::failed("non-finite result", 0.25),
             PointResult {
                 status: Status::NotSteady,
@@ -371,7 +452,12 @@ mod tests {
             grid: grid_path.clone(),
             out: Some(out.clone()),
             max_points: None,
-            settings: Settings { max_batch: 4, flush_rows: 10, flush_interval: std::time::Duration::from_secs(3600), ..Settings::default() },
+            settings: Settings {
+                max_batch: 4,
+                flush_rows: 10,
+                flush_interval: std::time::Duration::from_secs(3600),
+                ..Settings::default()
+            },
         };
         let run = |config: &Config| {
             let mut ts = LocalTransport::group(3).into_iter();
@@ -388,7 +474,15 @@ mod tests {
             let o = GridBackend::open(config).unwrap();
             crate::schedule::send_setup(&t0, Ok(&o.setup)).unwrap();
             let mut sink = o.sink;
-            let stats = manage(&t0, &o.job, o.pending, o.remaining, &mut sink, &config.settings).unwrap();
+            let stats = manage(
+                &t0,
+                &o.job,
+                o.pending,
+                o.remaining,
+                &mut sink,
+                &config.settings,
+            )
+            .unwrap();
             let w: u64 = hs.into_iter().map(|h| h.join().unwrap()).sum();
             assert_eq!(w, stats.computed);
             (o.total, o.total - o.remaining, stats.computed, sink.parts)
@@ -397,7 +491,11 @@ mod tests {
         assert_eq!(total, 42);
         assert_eq!(already, 0);
         assert_eq!(computed, 42);
-        assert!(parts.len() >= 4, "flush_rows = 10 gives several parts: {}", parts.len());
+        assert!(
+            parts.len() >= 4,
+            "flush_rows = 10 gives several parts: {}",
+            parts.len()
+        );
 
         // Every row: the id the grid gives its coordinates, each id once, values as the
         // evaluator gives them.
@@ -409,7 +507,15 @@ mod tests {
             assert_eq!(meta.grid_name, "mpi-test");
             assert_eq!(meta.grid_yaml, GRID);
             for row in rows {
-                let p = grid.find(row.model, row.coords[0], row.coords[1], row.coords[2], row.coords[3]).unwrap();
+                let p = grid
+                    .find(
+                        row.model,
+                        row.coords[0],
+                        row.coords[1],
+                        row.coords[2],
+                        row.coords[3],
+                    )
+                    .unwrap();
                 assert_eq!(row.point_id, grid.point_id(&p).to_hex());
                 assert!(seen.insert(row.point_id.clone()), "{} twice", row.point_id);
                 let r = ev.evaluate(&p);
@@ -436,8 +542,16 @@ mod tests {
         let dir = tempfile::tempdir().unwrap();
         let p = dir.path().join("bad.yaml");
         std::fs::write(&p, "name: x\nmodels: [meanfield]\ngrid:\n  P_over_Pstar: [1]\n  b_tilde: [5]\n  delta_L: [0.9]\n  I: [0.1]\n  bogus: 1\n").unwrap();
-        let config = Config { grid: p, out: Some(dir.path().join("o")), max_points: None, settings: Settings::default() };
-        let e = GridBackend::open(&config).err().expect("refused").to_string();
+        let config = Config {
+            grid: p,
+            out: Some(dir.path().join("o")),
+            max_points: None,
+            settings: Settings::default(),
+        };
+        let e = GridBackend::open(&config)
+            .err()
+            .expect("refused")
+            .to_string();
         assert!(e.contains("bogus") && e.contains(":8:"), "{e}");
     }
 }

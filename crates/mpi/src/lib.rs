@@ -62,16 +62,17 @@ pub enum Error {
         /// Rank 0's reason.
         String,
     ),
-    /// The grid file could not be read, parsed or expanded.
-    #[error("grid {path}: {detail}")]
+    /// The grid file could not be read, parsed or expanded (`detail` names the file, line and
+    /// column, as the grid crate reports them).
+    #[error("{detail}")]
     Grid {
         /// The grid file.
         path: PathBuf,
         /// The grid crate's message (file, line, column, key).
         detail: String,
     },
-    /// Reading or writing results failed.
-    #[error("results in {path}: {detail}")]
+    /// Reading or writing results failed (`detail` names the file, as the store reports it).
+    #[error("{detail}")]
     Store {
         /// The results directory.
         path: PathBuf,
@@ -175,8 +176,15 @@ pub fn run_on<B: Backend, T: Transport>(
         let labels = Arc::clone(&job);
         abort::set_labeler(move |i| labels.label(i));
         let mut sink = opened.sink;
-        let stats = schedule::manage(t, job.as_ref(), opened.pending, opened.remaining, &mut sink, &config.settings)
-            .map_err(|e| fail(0, &e))?;
+        let stats = schedule::manage(
+            t,
+            job.as_ref(),
+            opened.pending,
+            opened.remaining,
+            &mut sink,
+            &config.settings,
+        )
+        .map_err(|e| fail(0, &e))?;
         Ok(Report {
             rank,
             size,
@@ -218,11 +226,18 @@ fn send_setup_or<T: Transport>(
 /// run [`run_on`] over `MPI_COMM_WORLD` with the grid/models/store backend, finalise.
 pub fn run(config: &Config) -> Result<Report, Error> {
     // Funneled: only the main thread calls MPI; rayon threads inside a DEM point do not.
-    let (universe, _level) = mpi::initialize_with_threading(mpi::Threading::Funneled).ok_or(Error::Init)?;
+    let (universe, _level) =
+        mpi::initialize_with_threading(mpi::Threading::Funneled).ok_or(Error::Init)?;
     let t = MpiTransport::new(&universe);
     abort::install_panic_hook(t.rank());
     abort::install_drain_handler();
-    let config = Config { settings: Settings { stop: abort::drain_requested, ..config.settings.clone() }, ..config.clone() };
+    let config = Config {
+        settings: Settings {
+            stop: abort::drain_requested,
+            ..config.settings.clone()
+        },
+        ..config.clone()
+    };
     let report = run_on::<backend::GridBackend, _>(&t, &config, &|rank, e| abort::fail(rank, e));
     // Restore the default hook so a panic after MPI_Finalize does not call MPI.
     let _ = std::panic::take_hook();

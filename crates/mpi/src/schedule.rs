@@ -64,7 +64,12 @@ fn never() -> bool {
 
 impl Default for Settings {
     fn default() -> Self {
-        Self { max_batch: 4096, flush_rows: 200_000, flush_interval: Duration::from_secs(30), stop: never }
+        Self {
+            max_batch: 4096,
+            flush_rows: 200_000,
+            flush_interval: Duration::from_secs(30),
+            stop: never,
+        }
     }
 }
 
@@ -131,13 +136,19 @@ fn encode_indices(batch: &[u64]) -> Vec<u8> {
 fn decode_indices(bytes: &[u8]) -> Result<Vec<u64>, Error> {
     let mut r = Reader::new(bytes, "work batch");
     let n = r.len("count")?;
-    let v = (0..n).map(|_| r.u64("index")).collect::<Result<Vec<_>, _>>()?;
+    let v = (0..n)
+        .map(|_| r.u64("index"))
+        .collect::<Result<Vec<_>, _>>()?;
     r.finish()?;
     Ok(v)
 }
 
 /// Flush when the buffer or the clock says so.
-fn maybe_flush<O, S: Sink<O>>(sink: &mut S, settings: &Settings, last: &mut Instant) -> Result<(), Error> {
+fn maybe_flush<O, S: Sink<O>>(
+    sink: &mut S,
+    settings: &Settings,
+    last: &mut Instant,
+) -> Result<(), Error> {
     let n = sink.buffered();
     if n > 0 && (n >= settings.flush_rows || last.elapsed() >= settings.flush_interval) {
         sink.flush()?;
@@ -209,7 +220,11 @@ where
         if n != sent.len() {
             return Err(Error::Protocol {
                 rank: 0,
-                detail: format!("rank {} returned {n} outcomes for a batch of {}", env.from, sent.len()),
+                detail: format!(
+                    "rank {} returned {n} outcomes for a batch of {}",
+                    env.from,
+                    sent.len()
+                ),
             });
         }
         for &expected in &sent {
@@ -302,12 +317,17 @@ pub fn recv_setup<T: Transport>(t: &T) -> Result<Vec<u8>, Error> {
     if env.from != 0 || env.tag != Tag::Setup || env.bytes.is_empty() {
         return Err(Error::Protocol {
             rank: t.rank(),
-            detail: format!("expected the setup from rank 0, got {:?} from rank {}", env.tag, env.from),
+            detail: format!(
+                "expected the setup from rank 0, got {:?} from rank {}",
+                env.tag, env.from
+            ),
         });
     }
     match env.bytes[0] {
         1 => Ok(env.bytes[1..].to_vec()),
-        _ => Err(Error::Refused(String::from_utf8_lossy(&env.bytes[1..]).into_owned())),
+        _ => Err(Error::Refused(
+            String::from_utf8_lossy(&env.bytes[1..]).into_owned(),
+        )),
     }
 }
 
@@ -336,7 +356,7 @@ mod tests {
             format!("p{index}")
         }
         fn heavy(&self, index: u64) -> bool {
-            index % 5 == 0
+            index.is_multiple_of(5)
         }
         fn evaluate(&self, index: u64) -> Result<Val, Error> {
             Ok(Val((index as f64).sqrt() * 1.5))
@@ -367,10 +387,20 @@ mod tests {
     fn run(ranks: u32, total: u64, done: &[u64], settings: Settings) -> (Stats, Collect, Vec<u64>) {
         let mut ts = LocalTransport::group(ranks).into_iter();
         let t0 = ts.next().unwrap();
-        let handles: Vec<_> = ts.map(|t| std::thread::spawn(move || work(&t, &Square).unwrap())).collect();
+        let handles: Vec<_> = ts
+            .map(|t| std::thread::spawn(move || work(&t, &Square).unwrap()))
+            .collect();
         let pending: Vec<u64> = (0..total).filter(|i| !done.contains(i)).collect();
         let mut sink = Collect::default();
-        let stats = manage(&t0, &Square, pending.iter().copied(), pending.len() as u64, &mut sink, &settings).unwrap();
+        let stats = manage(
+            &t0,
+            &Square,
+            pending.iter().copied(),
+            pending.len() as u64,
+            &mut sink,
+            &settings,
+        )
+        .unwrap();
         let per_worker = handles.into_iter().map(|h| h.join().unwrap()).collect();
         (stats, sink, per_worker)
     }
@@ -379,13 +409,21 @@ mod tests {
     fn every_pending_point_exactly_once_with_its_value() {
         for ranks in [1u32, 2, 3, 5] {
             let done = [3u64, 4, 17];
-            let settings = Settings { max_batch: 7, flush_rows: 10, flush_interval: Duration::from_secs(3600), ..Settings::default() };
+            let settings = Settings {
+                max_batch: 7,
+                flush_rows: 10,
+                flush_interval: Duration::from_secs(3600),
+                ..Settings::default()
+            };
             let (stats, sink, per_worker) = run(ranks, 103, &done, settings);
             assert!(sink.buf.is_empty(), "everything published");
             let mut seen = BTreeMap::new();
             for part in &sink.parts {
                 for &(i, v) in part {
-                    assert!(seen.insert(i, v).is_none(), "index {i} twice with {ranks} ranks");
+                    assert!(
+                        seen.insert(i, v).is_none(),
+                        "index {i} twice with {ranks} ranks"
+                    );
                 }
             }
             assert_eq!(seen.len(), 100);
@@ -401,7 +439,11 @@ mod tests {
                 assert_eq!(stats.workers, ranks - 1);
             }
             // Flushes are bounded by flush_rows plus one batch.
-            assert!(sink.parts.iter().all(|p| p.len() < 10 + 7), "{:?}", sink.parts.iter().map(Vec::len).collect::<Vec<_>>());
+            assert!(
+                sink.parts.iter().all(|p| p.len() < 10 + 7),
+                "{:?}",
+                sink.parts.iter().map(Vec::len).collect::<Vec<_>>()
+            );
         }
     }
 
@@ -412,14 +454,27 @@ mod tests {
 
     #[test]
     fn a_drain_hands_out_nothing_new_but_publishes_what_was_out() {
-        let settings = Settings { max_batch: 2, flush_rows: 1000, stop: stop_after_three_polls, ..Settings::default() };
+        let settings = Settings {
+            max_batch: 2,
+            flush_rows: 1000,
+            stop: stop_after_three_polls,
+            ..Settings::default()
+        };
         let (stats, sink, per_worker) = run(3, 50, &[], settings);
         assert!(stats.drained);
         let published: usize = sink.parts.iter().map(Vec::len).sum();
         assert_eq!(published as u64, stats.computed);
-        assert_eq!(per_worker.iter().sum::<u64>(), stats.computed, "every evaluated point was published");
+        assert_eq!(
+            per_worker.iter().sum::<u64>(),
+            stats.computed,
+            "every evaluated point was published"
+        );
         // Three polls passed (the first two requests and one more), each handing out ≤ 2 points.
-        assert!(stats.computed > 0 && stats.computed <= 6, "{}", stats.computed);
+        assert!(
+            stats.computed > 0 && stats.computed <= 6,
+            "{}",
+            stats.computed
+        );
     }
 
     #[test]
@@ -441,7 +496,7 @@ mod tests {
             if b.is_empty() {
                 break;
             }
-            if b.iter().any(|&i| i % 5 == 0) {
+            if b.iter().any(|&i| i.is_multiple_of(5)) {
                 assert_eq!(b.len(), 1, "heavy point {b:?} shares a batch");
             }
             remaining -= b.len() as u64;
@@ -457,11 +512,15 @@ mod tests {
     fn refused_setup_reaches_every_worker() {
         let mut ts = LocalTransport::group(3).into_iter();
         let t0 = ts.next().unwrap();
-        let hs: Vec<_> = ts.map(|t| std::thread::spawn(move || recv_setup(&t))).collect();
+        let hs: Vec<_> = ts
+            .map(|t| std::thread::spawn(move || recv_setup(&t)))
+            .collect();
         send_setup(&t0, Err("grid.yaml:3:5: unknown key `foo`")).unwrap();
         for h in hs {
             match h.join().unwrap() {
-                Err(Error::Refused(reason)) => assert!(reason.contains("unknown key `foo`"), "{reason}"),
+                Err(Error::Refused(reason)) => {
+                    assert!(reason.contains("unknown key `foo`"), "{reason}")
+                }
                 other => panic!("expected a refusal, got {other:?}"),
             }
         }
@@ -485,7 +544,10 @@ mod tests {
             t1.send(0, Tag::Results, &bad).unwrap();
         });
         let mut sink = Collect::default();
-        let settings = Settings { max_batch: 1, ..Settings::default() };
+        let settings = Settings {
+            max_batch: 1,
+            ..Settings::default()
+        };
         let err = manage(&t0, &Square, [1u64, 2].into_iter(), 2, &mut sink, &settings).unwrap_err();
         h.join().unwrap();
         let s = err.to_string();

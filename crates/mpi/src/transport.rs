@@ -121,8 +121,15 @@ impl Transport for LocalTransport {
             rank: self.rank,
             detail: format!("send to rank {to} of {}", self.senders.len()),
         })?;
-        s.send(Envelope { from: self.rank, tag, bytes: bytes.to_vec() })
-            .map_err(|_| Error::Protocol { rank: self.rank, detail: format!("rank {to} has exited") })
+        s.send(Envelope {
+            from: self.rank,
+            tag,
+            bytes: bytes.to_vec(),
+        })
+        .map_err(|_| Error::Protocol {
+            rank: self.rank,
+            detail: format!("rank {to} has exited"),
+        })
     }
     fn try_recv(&self) -> Result<Option<Envelope>, Error> {
         match self.inbox.try_recv() {
@@ -145,7 +152,9 @@ pub struct MpiTransport {
 impl MpiTransport {
     /// Wrap the world communicator of an initialised universe.
     pub fn new(universe: &mpi::environment::Universe) -> Self {
-        Self { world: universe.world() }
+        Self {
+            world: universe.world(),
+        }
     }
 }
 
@@ -163,7 +172,9 @@ impl Transport for MpiTransport {
         use mpi::topology::Communicator;
         // MPI_Send; the protocol is strictly request/response per worker, so a blocking
         // (possibly rendezvous) send never waits on a peer that is itself sending to us.
-        self.world.process_at_rank(to as i32).send_with_tag(bytes, tag as i32);
+        self.world
+            .process_at_rank(to as i32)
+            .send_with_tag(bytes, tag as i32);
         Ok(())
     }
     fn try_recv(&self) -> Result<Option<Envelope>, Error> {
@@ -176,8 +187,16 @@ impl Transport for MpiTransport {
         let (bytes, status) = probed.matched_receive_vec::<u8>();
         let tag = Tag::from_i32(status.tag()).ok_or(Error::Protocol {
             rank: self.rank(),
-            detail: format!("unknown MPI tag {} from rank {}", status.tag(), status.source_rank()),
+            detail: format!(
+                "unknown MPI tag {} from rank {}",
+                status.tag(),
+                status.source_rank()
+            ),
         })?;
-        Ok(Some(Envelope { from: status.source_rank() as u32, tag, bytes }))
+        Ok(Some(Envelope {
+            from: status.source_rank() as u32,
+            tag,
+            bytes,
+        }))
     }
 }

@@ -37,7 +37,10 @@ impl<'a> Reader<'a> {
         if self.bytes.len() < n {
             return Err(Error::Wire {
                 message: self.what,
-                detail: format!("truncated while reading {field}: need {n} bytes, have {}", self.bytes.len()),
+                detail: format!(
+                    "truncated while reading {field}: need {n} bytes, have {}",
+                    self.bytes.len()
+                ),
             });
         }
         let (head, tail) = self.bytes.split_at(n);
@@ -190,7 +193,11 @@ mod tests {
 
         let mut r = Reader::new(&out, "work batch");
         r.u64("n").unwrap();
-        assert!(r.finish().unwrap_err().to_string().contains("6 trailing bytes"));
+        assert!(r
+            .finish()
+            .unwrap_err()
+            .to_string()
+            .contains("6 trailing bytes"));
 
         // A length prefix larger than the message must not allocate.
         let mut huge = Vec::new();
@@ -198,6 +205,8 @@ mod tests {
         assert!(Reader::new(&huge, "results").len("count").is_err());
 
         let bad_presence = [7u8];
-        assert!(Reader::new(&bad_presence, "results").opt("mu", |r| r.f64("mu")).is_err());
+        assert!(Reader::new(&bad_presence, "results")
+            .opt("mu", |r| r.f64("mu"))
+            .is_err());
     }
 }

@@ -1,14 +1,61 @@
 //! Point evaluations per second of the basic and extended mean-field models (one core).
 //! Run: `cargo bench -p sweep-physics --bench meanfield`; criterion prints `thrpt` in elem/s,
 //! i.e. evaluations per second. Targets (issue 2): ≥ 1e7 basic, ≥ 1e5 extended.
+//!
+//! Time is measured as the benchmark thread's CPU time (`CLOCK_THREAD_CPUTIME_ID`), not wall
+//! time, so the figures are per core even on a machine shared with other jobs; set
+//! `SWEEP_BENCH_WALL=1` to measure wall time instead.
 
 use std::hint::black_box;
 
-use criterion::{criterion_group, criterion_main, Criterion, Throughput};
+use criterion::measurement::{Measurement, ValueFormatter, WallTime};
+use criterion::{criterion_main, Criterion, Throughput};
 use sweep_physics::*;
 
+/// CPU time of the calling thread, in nanoseconds.
+struct ThreadCpuTime;
+
+static WALL: WallTime = WallTime;
+
+fn thread_cpu_ns() -> u64 {
+    let mut ts = libc::timespec {
+        tv_sec: 0,
+        tv_nsec: 0,
+    };
+    // SAFETY: `ts` is a valid out-pointer; CLOCK_THREAD_CPUTIME_ID is supported on Linux.
+    let rc = unsafe { libc::clock_gettime(libc::CLOCK_THREAD_CPUTIME_ID, &mut ts) };
+    assert_eq!(rc, 0, "clock_gettime(CLOCK_THREAD_CPUTIME_ID) failed");
+    ts.tv_sec as u64 * 1_000_000_000 + ts.tv_nsec as u64
+}
+
+impl Measurement for ThreadCpuTime {
+    type Intermediate = u64;
+    type Value = u64;
+    fn start(&self) -> u64 {
+        thread_cpu_ns()
+    }
+    fn end(&self, start: u64) -> u64 {
+        thread_cpu_ns() - start
+    }
+    fn add(&self, a: &u64, b: &u64) -> u64 {
+        a + b
+    }
+    fn zero(&self) -> u64 {
+        0
+    }
+    fn to_f64(&self, v: &u64) -> f64 {
+        *v as f64
+    }
+    fn formatter(&self) -> &dyn ValueFormatter {
+        // Values are nanoseconds, exactly like wall time's.
+        WALL.formatter()
+    }
+}
+
 fn i_values(n: usize) -> Vec<f64> {
-    (0..n).map(|k| 10f64.powf(-3.0 + 3.0 * k as f64 / (n - 1) as f64)).collect()
+    (0..n)
+        .map(|k| 10f64.powf(-3.0 + 3.0 * k as f64 / (n - 1) as f64))
+        .collect()
 }
 
 fn table_closure() -> Closure {
@@ -17,13 +64,20 @@ fn table_closure() -> Closure {
         .map(|k| {
             let mu = 0.6 * k as f64 / 20.0;
             let p = d.at(mu);
-            ClosureRow { mu_p: mu, mu_c: p.mu_c, mu_d: p.mu_d, i0: p.i0, phi_c: p.phi_c, phi_m: p.phi_m }
+            ClosureRow {
+                mu_p: mu,
+                mu_c: p.mu_c,
+                mu_d: p.mu_d,
+                i0: p.i0,
+                phi_c: p.phi_c,
+                phi_m: p.phi_m,
+            }
         })
         .collect();
     Closure::from_rows(rows).unwrap()
 }
 
-fn bench(c: &mut Criterion) {
+fn bench<M: Measurement>(c: &mut Criterion<M>) {
     let law = FrictionLaw::model(0.9).unwrap();
     let basic = MeanField::new(law, Closure::paper_default());
     let tabled = MeanField::new(law, table_closure());
@@ -41,7 +95,9 @@ fn bench(c: &mut Criterion) {
         b.iter(|| {
             let mut acc = 0.0;
             for &i in &is {
-                let p = basic.eval(black_box(i), black_box(1e-5), black_box(5.0)).unwrap();
+                let p = basic
+                    .eval(black_box(i), black_box(1e-5), black_box(5.0))
+                    .unwrap();
                 acc += p.mu + p.phi;
             }
             acc
@@ -51,7 +107,9 @@ fn bench(c: &mut Criterion) {
         b.iter(|| {
             let mut acc = 0.0;
             for &i in &is {
-                let p = tabled.eval(black_box(i), black_box(1e-5), black_box(5.0)).unwrap();
+                let p = tabled
+                    .eval(black_box(i), black_box(1e-5), black_box(5.0))
+                    .unwrap();
                 acc += p.mu + p.phi;
             }
             acc
@@ -76,7 +134,9 @@ fn bench(c: &mut Criterion) {
             b.iter(|| {
                 let mut acc = 0.0;
                 for &i in &is {
-                    let p = model.eval(black_box(i), black_box(1e-5), black_box(5.0)).unwrap();
+                    let p = model
+                        .eval(black_box(i), black_box(1e-5), black_box(5.0))
+                        .unwrap();
                     acc += p.mu + p.phi;
                 }
                 acc
@@ -86,5 +146,24 @@ fn bench(c: &mut Criterion) {
     g.finish();
 }
 
-criterion_group!(benches, bench);
+fn cpu() {
+    let mut c = Criterion::default()
+        .with_measurement(ThreadCpuTime)
+        .configure_from_args();
+    bench(&mut c);
+}
+
+fn wall() {
+    let mut c = Criterion::default().configure_from_args();
+    bench(&mut c);
+}
+
+fn benches() {
+    if std::env::var_os("SWEEP_BENCH_WALL").is_some() {
+        wall()
+    } else {
+        cpu()
+    }
+}
+
 criterion_main!(benches);

@@ -4,7 +4,11 @@
 use crate::PhysicsError;
 
 pub(crate) fn invalid(name: &'static str, value: f64, reason: &str) -> PhysicsError {
-    PhysicsError::InvalidParameter { name, value, reason: reason.to_string() }
+    PhysicsError::InvalidParameter {
+        name,
+        value,
+        reason: reason.to_string(),
+    }
 }
 
 pub(crate) fn finite(name: &'static str, value: f64) -> Result<f64, PhysicsError> {

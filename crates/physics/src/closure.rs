@@ -69,8 +69,13 @@ pub fn phi_of_i(i: f64, p: &ClosureParams) -> f64 {
 
 /// The paper's anchor at μ_p = 0.5 (= the model's μ_dry, Section 6): the uncoated d = 3 mm fit of
 /// Fig. 2 (μ_c 0.39, μ_d 0.70, I0 0.35, φ_c 0.579, φ_m 0.465).
-pub const ANCHOR_DRY: ClosureParams =
-    ClosureParams { mu_c: 0.39, mu_d: 0.70, i0: 0.35, phi_c: 0.579, phi_m: 0.465 };
+pub const ANCHOR_DRY: ClosureParams = ClosureParams {
+    mu_c: 0.39,
+    mu_d: 0.70,
+    i0: 0.35,
+    phi_c: 0.579,
+    phi_m: 0.465,
+};
 /// μ_p at which [`ANCHOR_DRY`] holds.
 pub const ANCHOR_DRY_MU_P: f64 = 0.5;
 /// The frictionless anchor μ_p → 0. μ_c 0.15 and φ_c 0.64 are the paper's frictionless-DEM values
@@ -78,8 +83,13 @@ pub const ANCHOR_DRY_MU_P: f64 = 0.5;
 /// 0.55–0.9 spread reported for frictional spheres, frictionless grains being weaker), I0 held at
 /// 0.35 (no evidence of a trend; keeps μ monotone in μ_p), φ_m = 0.526 so that the dilatancy
 /// φ_c − φ_m = 0.114 is the same as for the uncoated fit, i.e. φ decreases with I for every μ_p.
-pub const ANCHOR_FRICTIONLESS: ClosureParams =
-    ClosureParams { mu_c: 0.15, mu_d: 0.55, i0: 0.35, phi_c: 0.64, phi_m: 0.526 };
+pub const ANCHOR_FRICTIONLESS: ClosureParams = ClosureParams {
+    mu_c: 0.15,
+    mu_d: 0.55,
+    i0: 0.35,
+    phi_c: 0.64,
+    phi_m: 0.526,
+};
 /// The thick-coating anchor: μ_c(μ_p = 0.05) = 0.18 (Section 3, b = 150 nm) fixes the shape of
 /// the default closure exactly.
 pub const ANCHOR_LUB_MU_P: f64 = 0.05;
@@ -89,7 +99,12 @@ pub const ANCHOR_LUB_MU_C: f64 = 0.18;
 #[derive(Clone, Debug, PartialEq)]
 enum Kind {
     /// params(μ_p) = z + (a − z) g(μ_p), g(μ) = μ²/(μ² + K²) · (μ_a² + K²)/μ_a².
-    Hill { zero: ClosureParams, anchor: ClosureParams, mu_anchor: f64, k2: f64 },
+    Hill {
+        zero: ClosureParams,
+        anchor: ClosureParams,
+        mu_anchor: f64,
+        k2: f64,
+    },
     /// Monotone cubic (Fritsch–Carlson/Butland PCHIP) per column, clamped outside the table.
     Table(Table),
 }
@@ -147,7 +162,14 @@ impl Closure {
         for (row, p) in [(0usize, zero), (1, anchor)] {
             check_params(row, &p)?;
         }
-        Ok(Closure { kind: Kind::Hill { zero, anchor, mu_anchor, k2: k * k } })
+        Ok(Closure {
+            kind: Kind::Hill {
+                zero,
+                anchor,
+                mu_anchor,
+                k2: k * k,
+            },
+        })
     }
 
     /// A closure from a table of rows (at least 2, `mu_p` strictly increasing), interpolated
@@ -195,7 +217,14 @@ impl Closure {
             pchip_slopes(&x, &cols[3]),
             pchip_slopes(&x, &cols[4]),
         ];
-        Ok(Closure { kind: Kind::Table(Table { rows, x, y: cols, m }) })
+        Ok(Closure {
+            kind: Kind::Table(Table {
+                rows,
+                x,
+                y: cols,
+                m,
+            }),
+        })
     }
 
     /// The rows of a table closure (`None` for the analytic default).
@@ -213,7 +242,12 @@ impl Closure {
     pub fn canonical_values(&self) -> Vec<f64> {
         let p5 = |p: &ClosureParams| [p.mu_c, p.mu_d, p.i0, p.phi_c, p.phi_m];
         match &self.kind {
-            Kind::Hill { zero, anchor, mu_anchor, k2 } => {
+            Kind::Hill {
+                zero,
+                anchor,
+                mu_anchor,
+                k2,
+            } => {
                 let mut v = vec![0.0];
                 v.extend(p5(zero));
                 v.extend(p5(anchor));
@@ -237,7 +271,12 @@ impl Closure {
     pub fn at(&self, mu_p: f64) -> ClosureParams {
         let mu = if mu_p > 0.0 { mu_p } else { 0.0 };
         match &self.kind {
-            Kind::Hill { zero, anchor, mu_anchor, k2 } => {
+            Kind::Hill {
+                zero,
+                anchor,
+                mu_anchor,
+                k2,
+            } => {
                 let m2 = mu * mu;
                 let a2 = mu_anchor * mu_anchor;
                 // m2 = +inf gives NaN in m2/(m2+k2): cap at a huge finite value instead.
@@ -286,7 +325,11 @@ fn check_params(row: usize, p: &ClosureParams) -> Result<(), PhysicsError> {
         return Err(err("mu_c", p.mu_c, "must be >= 0"));
     }
     if p.mu_d < p.mu_c {
-        return Err(err("mu_d", p.mu_d, &format!("must be >= mu_c = {}", p.mu_c)));
+        return Err(err(
+            "mu_d",
+            p.mu_d,
+            &format!("must be >= mu_c = {}", p.mu_c),
+        ));
     }
     if p.i0 <= 0.0 {
         return Err(err("I0", p.i0, "must be > 0"));
@@ -304,7 +347,12 @@ fn check_params(row: usize, p: &ClosureParams) -> Result<(), PhysicsError> {
 /// hand, e.g. reference curves).
 pub fn validate_params(p: &ClosureParams) -> Result<(), PhysicsError> {
     check_params(0, p).map_err(|e| match e {
-        PhysicsError::ClosureTable { column, value, reason, .. } => {
+        PhysicsError::ClosureTable {
+            column,
+            value,
+            reason,
+            ..
+        } => {
             let name = match column {
                 "mu_c" => "mu_c",
                 "mu_d" => "mu_d",
@@ -381,6 +429,12 @@ impl Table {
                 + h01 * pick(c, k + 1)
                 + h11 * h * self.m[c][k + 1]
         };
-        ClosureParams { mu_c: v(0), mu_d: v(1), i0: v(2), phi_c: v(3), phi_m: v(4) }
+        ClosureParams {
+            mu_c: v(0),
+            mu_d: v(1),
+            i0: v(2),
+            phi_c: v(3),
+            phi_m: v(4),
+        }
     }
 }

@@ -50,7 +50,10 @@ pub fn p_star(eta: f64, b: f64, rho_g: f64, d: f64, l_star_inf: f64) -> Result<f
     positive("l_star_inf", l_star_inf)?;
     let eb = eta * b;
     let d2 = d * d;
-    finite("p_star", eb * eb / (rho_g * d2 * d2 * l_star_inf * l_star_inf))
+    finite(
+        "p_star",
+        eb * eb / (rho_g * d2 * d2 * l_star_inf * l_star_inf),
+    )
 }
 
 /// eq. (9): 𝓛̄/𝓛*∞ = I √(P*/P) from the inertial number `i` and `p_over_pstar` = P/P*.
@@ -64,7 +67,10 @@ pub fn mean_lubrication_ratio(i: f64, p_over_pstar: f64) -> f64 {
 pub fn mean_lubrication_ratio_checked(i: f64, p_over_pstar: f64) -> Result<f64, PhysicsError> {
     positive("i", i)?;
     positive("p_over_pstar", p_over_pstar)?;
-    finite("mean_lubrication_ratio", mean_lubrication_ratio(i, p_over_pstar))
+    finite(
+        "mean_lubrication_ratio",
+        mean_lubrication_ratio(i, p_over_pstar),
+    )
 }
 
 /// eq. (13): per-contact 𝓛ᵢ/𝓛*∞ = Vᵢ d² √(ρ_g P*) / F_nᵢ from the sliding speed `v` (m s⁻¹),
@@ -97,14 +103,22 @@ pub struct FrictionLaw {
 impl FrictionLaw {
     /// Validated constructor: `0 <= mu_lub_inf < mu_dry`, `delta_l > 0`, all finite.
     pub fn new(mu_dry: f64, mu_lub_inf: f64, delta_l: f64) -> Result<Self, PhysicsError> {
-        let law = FrictionLaw { mu_dry, mu_lub_inf, delta_l };
+        let law = FrictionLaw {
+            mu_dry,
+            mu_lub_inf,
+            delta_l,
+        };
         law.validate()?;
         Ok(law)
     }
 
     /// The paper's model law (Section 6): μ_dry = 0.5, μ_lub∞ = 0.05, with the given ΔL.
     pub fn model(delta_l: f64) -> Result<Self, PhysicsError> {
-        Self::new(crate::defaults::MODEL_MU_DRY, crate::defaults::MODEL_MU_LUB_INF, delta_l)
+        Self::new(
+            crate::defaults::MODEL_MU_DRY,
+            crate::defaults::MODEL_MU_LUB_INF,
+            delta_l,
+        )
     }
 
     /// Checks the invariants of [`FrictionLaw::new`] (the fields are public, so a law built as a

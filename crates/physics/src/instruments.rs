@@ -81,7 +81,12 @@ impl AnnularRheometer {
 
     /// φ = (m_g/ρ_g)/(π(R_out² − R_in²) h) from the grain mass m_g (kg), the grain density
     /// ρ_g (kg m⁻³) and the gap h (m).
-    pub fn volume_fraction(&self, grain_mass: f64, rho_g: f64, gap: f64) -> Result<f64, PhysicsError> {
+    pub fn volume_fraction(
+        &self,
+        grain_mass: f64,
+        rho_g: f64,
+        gap: f64,
+    ) -> Result<f64, PhysicsError> {
         self.validate()?;
         positive("grain_mass", grain_mass)?;
         positive("rho_g", rho_g)?;
@@ -107,18 +112,32 @@ impl AnnularRheometer {
         let phi = self.volume_fraction(grain_mass, rho_g, gap)?;
         positive("pressure", pressure)?;
         let i = inertial_number(shear_rate, d, pressure, rho_g)?;
-        Ok(RheometerPoint { tau, shear_rate, mu: tau / pressure, phi, i })
+        Ok(RheometerPoint {
+            tau,
+            shear_rate,
+            mu: tau / pressure,
+            phi,
+            i,
+        })
     }
 }
 
 /// I = γ̇ d/√(P/ρ_g) from the shear rate (s⁻¹), grain diameter (m), pressure (Pa) and grain
 /// density (kg m⁻³).
-pub fn inertial_number(shear_rate: f64, d: f64, pressure: f64, rho_g: f64) -> Result<f64, PhysicsError> {
+pub fn inertial_number(
+    shear_rate: f64,
+    d: f64,
+    pressure: f64,
+    rho_g: f64,
+) -> Result<f64, PhysicsError> {
     non_negative("shear_rate", shear_rate)?;
     positive("d", d)?;
     positive("pressure", pressure)?;
     positive("rho_g", rho_g)?;
-    finite("inertial_number", shear_rate * d / (pressure / rho_g).sqrt())
+    finite(
+        "inertial_number",
+        shear_rate * d / (pressure / rho_g).sqrt(),
+    )
 }
 
 /// One four-ball reading converted to contact quantities.
@@ -157,9 +176,19 @@ pub fn four_ball_sliding_velocity(omega: f64, d: f64) -> Result<f64, PhysicsErro
 
 /// Section 4.1 in one call: torque 𝒯 (N m), normal load N (N), rotation rate Ω (rad s⁻¹),
 /// ball diameter d (m). μ_p = F_t/F_n = 4𝒯 cos²(π/6)/(N d) = 3𝒯/(N d).
-pub fn four_ball(torque: f64, normal_load: f64, omega: f64, d: f64) -> Result<FourBallPoint, PhysicsError> {
+pub fn four_ball(
+    torque: f64,
+    normal_load: f64,
+    omega: f64,
+    d: f64,
+) -> Result<FourBallPoint, PhysicsError> {
     let f_t = four_ball_tangential_force(torque, d)?;
     let f_n = four_ball_normal_force(normal_load)?;
     let v = four_ball_sliding_velocity(omega, d)?;
-    Ok(FourBallPoint { f_t, f_n, mu_p: f_t / f_n, v })
+    Ok(FourBallPoint {
+        f_t,
+        f_n,
+        mu_p: f_t / f_n,
+        v,
+    })
 }

@@ -49,7 +49,11 @@ impl MeanField {
     #[inline]
     pub fn point(&self, i: f64, mu_p: f64) -> FlowPoint {
         let p = self.closure.at(mu_p);
-        FlowPoint { mu: mu_of_i(i, &p), phi: phi_of_i(i, &p), mu_p_eff: mu_p }
+        FlowPoint {
+            mu: mu_of_i(i, &p),
+            phi: phi_of_i(i, &p),
+            mu_p_eff: mu_p,
+        }
     }
 
     /// eqs. (9), (8), (11)–(12) without validation (for loops over already-validated grids).
@@ -183,7 +187,8 @@ struct Plan {
 
 impl Plan {
     fn new(law: FrictionLaw, dist: ContactDistribution) -> Plan {
-        let strip = (std::f64::consts::PI / dist.beta).min(std::f64::consts::FRAC_PI_2 * law.delta_l);
+        let strip =
+            (std::f64::consts::PI / dist.beta).min(std::f64::consts::FRAC_PI_2 * law.delta_l);
         let h = PANEL_FRACTION * strip;
         let (xs, ws) = gauss_legendre(GL_NODES);
         let mut p = Plan {
@@ -336,7 +341,10 @@ pub struct ExtendedMeanField {
 
 impl ExtendedMeanField {
     /// Validates the law and the distribution and precomputes the quadrature plan.
-    pub fn new(base: MeanField, dist: ContactDistribution) -> Result<ExtendedMeanField, PhysicsError> {
+    pub fn new(
+        base: MeanField,
+        dist: ContactDistribution,
+    ) -> Result<ExtendedMeanField, PhysicsError> {
         base.law.validate()?;
         dist.validate()?;
         let plan = Plan::new(base.law, dist);
@@ -351,7 +359,8 @@ impl ExtendedMeanField {
         normalise: bool,
     ) -> Result<AveragedFriction, PhysicsError> {
         check_state(i, p_over_pstar, b_tilde)?;
-        let ln_lam = self.dist.f_coeff.ln() + self.dist.f_exponent * i.ln() - 0.5 * p_over_pstar.ln();
+        let ln_lam =
+            self.dist.f_coeff.ln() + self.dist.f_exponent * i.ln() - 0.5 * p_over_pstar.ln();
         if self.plan.law == self.base.law && self.plan.dist == self.dist {
             Ok(self.plan.average(ln_lam, b_tilde, normalise))
         } else {
@@ -386,5 +395,60 @@ impl ExtendedMeanField {
     pub fn eval(&self, i: f64, p_over_pstar: f64, b_tilde: f64) -> Result<FlowPoint, PhysicsError> {
         let avg = self.mu_p_bar(i, p_over_pstar, b_tilde)?;
         Ok(self.base.point(i, avg.mu_p_bar))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn gauss_legendre_is_exact_to_degree_19() {
+        let (x, w) = gauss_legendre(GL_NODES);
+        assert!((w.iter().sum::<f64>() - 2.0).abs() < 1e-14);
+        for deg in 0..=19 {
+            let q: f64 = x.iter().zip(&w).map(|(x, w)| w * x.powi(deg)).sum();
+            let exact = if deg % 2 == 1 {
+                0.0
+            } else {
+                2.0 / (deg as f64 + 1.0)
+            };
+            assert!((q - exact).abs() < 1e-14, "degree {deg}: {q} vs {exact}");
+        }
+        // Degree 20 is not integrated exactly (the rule really has 10 nodes).
+        let q: f64 = x.iter().zip(&w).map(|(x, w)| w * x.powi(20)).sum();
+        assert!((q - 2.0 / 21.0).abs() > 1e-6);
+    }
+
+    #[test]
+    fn plan_panels_integrate_the_distribution_to_its_closed_form_mass() {
+        // The same panels and per-node factors as `Plan::average`, with D ≡ 1, over a range whose
+        // upper tail α e^{(2−β)w}/(β−2) is below 1e-13: ∫ α e^{2w}/(1+e^{βw}) dw = α (π/β)/sin(2π/β).
+        for beta in [2.2, 2.65, 3.0, 4.0, 6.0] {
+            for dl in [0.1, 0.9, 3.0] {
+                let dist = ContactDistribution {
+                    beta,
+                    ..Default::default()
+                };
+                let plan = Plan::new(FrictionLaw::model(dl).unwrap(), dist);
+                let w_a = -16.0;
+                let w_b = (dist.alpha / ((beta - 2.0) * 1e-13)).ln() / (beta - 2.0);
+                let n = ((w_b - w_a) / plan.h).ceil() as usize;
+                let mut sum = 0.0;
+                for p in 0..n {
+                    let w0 = w_a + p as f64 * plan.h;
+                    let (e2, eb) = ((2.0 * w0).exp(), (beta * w0).exp());
+                    for j in 0..GL_NODES {
+                        sum += plan.w[j] * e2 * plan.e2[j] / (1.0 + eb * plan.eb[j]);
+                    }
+                }
+                let got = dist.alpha * sum;
+                assert!(
+                    (got - dist.mass()).abs() < 1e-12,
+                    "beta {beta} dl {dl}: {got} vs {}",
+                    dist.mass()
+                );
+            }
+        }
     }
 }

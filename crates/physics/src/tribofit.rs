@@ -1,7 +1,10 @@
 //! Fit of 𝓛*∞ and ΔL in eq. (8) (optionally also μ_dry, μ_lub∞ and B of eq. 4) to four-ball
 //! measurements (F_n, V, b, μ_p), by Levenberg–Marquardt least squares on
-//! θ = (ln 𝓛*∞, ln ΔL, [μ_dry], [μ_lub∞], [ln B]) with standard errors from the covariance
+//! θ = (ln 𝓛*∞, ln ΔL, and those of μ_dry, μ_lub∞, ln B that are free) with standard errors from the covariance
 //! s² (JᵀJ)⁻¹, s² = RSS/(n − p), carried to the natural parameters by the delta method.
+
+// Dense linear algebra on ≤ 5×5 matrices reads better with explicit indices.
+#![allow(clippy::needless_range_loop)]
 
 use crate::check::{non_negative, positive};
 use crate::friction::FrictionLaw;
@@ -143,7 +146,13 @@ impl Problem<'_> {
         let mu_dry = next(&self.cfg.mu_dry, |v| v);
         let mu_lub_inf = next(&self.cfg.mu_lub_inf, |v| v);
         let ln_b = next(&self.cfg.b_scale, f64::ln);
-        Full { ln_l: theta[0], ln_dl: theta[1], mu_dry, mu_lub_inf, ln_b }
+        Full {
+            ln_l: theta[0],
+            ln_dl: theta[1],
+            mu_dry,
+            mu_lub_inf,
+            ln_b,
+        }
     }
 
     fn admissible(f: &Full) -> bool {
@@ -161,7 +170,11 @@ impl Problem<'_> {
         if !Self::admissible(&f) {
             return None;
         }
-        let law = FrictionLaw { mu_dry: f.mu_dry, mu_lub_inf: f.mu_lub_inf, delta_l: f.ln_dl.exp() };
+        let law = FrictionLaw {
+            mu_dry: f.mu_dry,
+            mu_lub_inf: f.mu_lub_inf,
+            delta_l: f.ln_dl.exp(),
+        };
         let inv_l = (-f.ln_l).exp();
         let inv_b = (-f.ln_b).exp();
         let mut rss = 0.0;
@@ -218,7 +231,7 @@ fn cholesky_solve(a: &[Vec<f64>], b: &[f64]) -> Option<Vec<f64>> {
                 s -= l[i][k] * l[j][k];
             }
             if i == j {
-                if !(s > 0.0) || !s.is_finite() {
+                if s <= 0.0 || !s.is_finite() {
                     return None;
                 }
                 l[i][i] = s.sqrt();
@@ -265,7 +278,10 @@ const PARAM_NAMES: [&str; 5] = ["l_star_inf", "delta_l", "mu_dry", "mu_lub_inf",
 
 /// Fits eq. (8) to `samples`. Errors name the sample and field for bad data, or explain why the
 /// fit failed (fewer samples than free parameters + 1, parameters not identifiable).
-pub fn fit_tribology(samples: &[TriboSample], cfg: &TriboFitConfig) -> Result<TriboFit, PhysicsError> {
+pub fn fit_tribology(
+    samples: &[TriboSample],
+    cfg: &TriboFitConfig,
+) -> Result<TriboFit, PhysicsError> {
     positive("eta", cfg.eta)?;
     positive("delta_l_initial", cfg.delta_l_initial)?;
     positive("b_scale", cfg.b_scale.value())?;
@@ -273,13 +289,18 @@ pub fn fit_tribology(samples: &[TriboSample], cfg: &TriboFitConfig) -> Result<Tr
     if let Some(l0) = cfg.l_star_inf_initial {
         positive("l_star_inf_initial", l0)?;
     }
-    FrictionLaw::new(cfg.mu_dry.value(), cfg.mu_lub_inf.value(), cfg.delta_l_initial)?;
-    let bad = |index: usize, field: &'static str, value: f64, reason: &str| PhysicsError::InvalidSample {
-        index,
-        field,
-        value,
-        reason: reason.into(),
-    };
+    FrictionLaw::new(
+        cfg.mu_dry.value(),
+        cfg.mu_lub_inf.value(),
+        cfg.delta_l_initial,
+    )?;
+    let bad =
+        |index: usize, field: &'static str, value: f64, reason: &str| PhysicsError::InvalidSample {
+            index,
+            field,
+            value,
+            reason: reason.into(),
+        };
     let mut l = Vec::with_capacity(samples.len());
     for (k, s) in samples.iter().enumerate() {
         if !(s.f_n.is_finite() && s.f_n > 0.0) {
@@ -296,12 +317,17 @@ pub fn fit_tribology(samples: &[TriboSample], cfg: &TriboFitConfig) -> Result<Tr
         }
         l.push(cfg.eta * s.v * s.b / s.f_n);
     }
-    let n_free = 2
-        + [cfg.mu_dry, cfg.mu_lub_inf, cfg.b_scale].iter().filter(|p| p.is_free()).count();
+    let n_free = 2 + [cfg.mu_dry, cfg.mu_lub_inf, cfg.b_scale]
+        .iter()
+        .filter(|p| p.is_free())
+        .count();
     let n = samples.len();
     if n <= n_free {
         return Err(PhysicsError::Fit {
-            reason: format!("{n} samples for {n_free} free parameters: need at least {}", n_free + 1),
+            reason: format!(
+                "{n} samples for {n_free} free parameters: need at least {}",
+                n_free + 1
+            ),
         });
     }
     let prob = Problem {
@@ -324,7 +350,12 @@ pub fn fit_tribology(samples: &[TriboSample], cfg: &TriboFitConfig) -> Result<Tr
     theta[0] = match cfg.l_star_inf_initial {
         Some(l0) => l0.ln(),
         None => {
-            let logs: Vec<f64> = prob.l.iter().filter(|&&x| x > 0.0).map(|x| x.ln()).collect();
+            let logs: Vec<f64> = prob
+                .l
+                .iter()
+                .filter(|&&x| x > 0.0)
+                .map(|x| x.ln())
+                .collect();
             if logs.is_empty() {
                 return Err(PhysicsError::Fit {
                     reason: "every sample has L = eta V b / F_n = 0 (v = 0 or b = 0): L*inf is not identifiable".into(),
@@ -345,9 +376,11 @@ pub fn fit_tribology(samples: &[TriboSample], cfg: &TriboFitConfig) -> Result<Tr
             best.1
         }
     };
-    let mut rss = prob.residuals(&theta, &mut res).ok_or_else(|| PhysicsError::Fit {
-        reason: "initial parameters are not admissible (need 0 <= mu_lub_inf < mu_dry)".into(),
-    })?;
+    let mut rss = prob
+        .residuals(&theta, &mut res)
+        .ok_or_else(|| PhysicsError::Fit {
+            reason: "initial parameters are not admissible (need 0 <= mu_lub_inf < mu_dry)".into(),
+        })?;
     let p = theta.len();
     let mut jac = vec![vec![0.0; n]; p];
     let mut lambda = 1e-3;
@@ -376,7 +409,10 @@ pub fn fit_tribology(samples: &[TriboSample], cfg: &TriboFitConfig) -> Result<Tr
             match prob.residuals(&trial, &mut trial_res) {
                 Some(new_rss) if new_rss <= rss => {
                     let rel = (rss - new_rss) / rss.max(1e-300);
-                    let small_step = step.iter().zip(&theta).all(|(s, t)| s.abs() <= 1e-10 * (1.0 + t.abs()));
+                    let small_step = step
+                        .iter()
+                        .zip(&theta)
+                        .all(|(s, t)| s.abs() <= 1e-10 * (1.0 + t.abs()));
                     theta = trial;
                     std::mem::swap(&mut res, &mut trial_res);
                     rss = new_rss;
@@ -394,7 +430,9 @@ pub fn fit_tribology(samples: &[TriboSample], cfg: &TriboFitConfig) -> Result<Tr
     }
     // Covariance at the solution.
     if !prob.jacobian(&theta, &mut jac) {
-        return Err(PhysicsError::Fit { reason: "the solution lies on the boundary of the admissible set".into() });
+        return Err(PhysicsError::Fit {
+            reason: "the solution lies on the boundary of the admissible set".into(),
+        });
     }
     let (a, _) = normal_equations(&jac, &res);
     let s2 = rss / (n - p) as f64;
@@ -416,9 +454,15 @@ pub fn fit_tribology(samples: &[TriboSample], cfg: &TriboFitConfig) -> Result<Tr
         if param.is_free() {
             k += 1;
             let s = se[k - 1];
-            Estimate { value, std_error: if log_coord { value * s } else { s } }
+            Estimate {
+                value,
+                std_error: if log_coord { value * s } else { s },
+            }
         } else {
-            Estimate { value, std_error: 0.0 }
+            Estimate {
+                value,
+                std_error: 0.0,
+            }
         }
     };
     let mu_dry = est(&cfg.mu_dry, f.mu_dry, false);
@@ -427,13 +471,26 @@ pub fn fit_tribology(samples: &[TriboSample], cfg: &TriboFitConfig) -> Result<Tr
     let l_star = f.ln_l.exp();
     let delta_l = f.ln_dl.exp();
     Ok(TriboFit {
-        l_star_inf: Estimate { value: l_star, std_error: l_star * se[0] },
-        ln_l_star_inf: Estimate { value: f.ln_l, std_error: se[0] },
-        delta_l: Estimate { value: delta_l, std_error: delta_l * se[1] },
+        l_star_inf: Estimate {
+            value: l_star,
+            std_error: l_star * se[0],
+        },
+        ln_l_star_inf: Estimate {
+            value: f.ln_l,
+            std_error: se[0],
+        },
+        delta_l: Estimate {
+            value: delta_l,
+            std_error: delta_l * se[1],
+        },
         mu_dry,
         mu_lub_inf,
         b_scale,
-        law: FrictionLaw { mu_dry: f.mu_dry, mu_lub_inf: f.mu_lub_inf, delta_l },
+        law: FrictionLaw {
+            mu_dry: f.mu_dry,
+            mu_lub_inf: f.mu_lub_inf,
+            delta_l,
+        },
         rss,
         rms_residual: (rss / n as f64).sqrt(),
         n_samples: n,

@@ -5,7 +5,13 @@ use sweep_physics::*;
 
 #[test]
 fn eq2_eq3_hand_values() {
-    let p = ClosureParams { mu_c: 0.39, mu_d: 0.70, i0: 0.35, phi_c: 0.579, phi_m: 0.465 };
+    let p = ClosureParams {
+        mu_c: 0.39,
+        mu_d: 0.70,
+        i0: 0.35,
+        phi_c: 0.579,
+        phi_m: 0.465,
+    };
     // μ(0.35) = 0.39 + 0.31/2; φ(0.5) = 0.579 − 0.114/2.
     assert!((mu_of_i(0.35, &p) - 0.545).abs() < 1e-15);
     assert!((phi_of_i(0.5, &p) - 0.522).abs() < 1e-15);
@@ -23,7 +29,13 @@ fn eq2_eq3_hand_values() {
 fn default_closure_hits_the_anchors() {
     let c = Closure::paper_default();
     let dry = c.at(0.5);
-    let want = ClosureParams { mu_c: 0.39, mu_d: 0.70, i0: 0.35, phi_c: 0.579, phi_m: 0.465 };
+    let want = ClosureParams {
+        mu_c: 0.39,
+        mu_d: 0.70,
+        i0: 0.35,
+        phi_c: 0.579,
+        phi_m: 0.465,
+    };
     for (a, b, name) in [
         (dry.mu_c, want.mu_c, "mu_c"),
         (dry.mu_d, want.mu_d, "mu_d"),
@@ -39,7 +51,11 @@ fn default_closure_hits_the_anchors() {
     assert!((tiny.mu_c - 0.15).abs() < 1e-9 && (tiny.phi_c - 0.64).abs() < 1e-9);
     let lub = c.at(0.05);
     assert!((lub.mu_c - 0.18).abs() < 1e-12, "mu_c(0.05) = {}", lub.mu_c);
-    assert!((lub.phi_c - 0.64).abs() < 0.01, "phi_c(0.05) = {}", lub.phi_c);
+    assert!(
+        (lub.phi_c - 0.64).abs() < 0.01,
+        "phi_c(0.05) = {}",
+        lub.phi_c
+    );
     // Saturation above 0.5, within the 3D-DEM range μ_c(1) ≈ 0.38–0.42, φ_c(1) ≈ 0.57–0.585.
     let one = c.at(1.0);
     assert!((0.38..0.42).contains(&one.mu_c), "{}", one.mu_c);
@@ -55,8 +71,14 @@ fn default_closure_is_monotone_smooth_and_physical() {
     for k in 1..=n {
         let mu = 1.5 * k as f64 / n as f64;
         let p = c.at(mu);
-        assert!(p.mu_c >= prev.mu_c && p.mu_d >= prev.mu_d && p.i0 >= prev.i0, "mu_p = {mu}");
-        assert!(p.phi_c <= prev.phi_c && p.phi_m <= prev.phi_m, "mu_p = {mu}");
+        assert!(
+            p.mu_c >= prev.mu_c && p.mu_d >= prev.mu_d && p.i0 >= prev.i0,
+            "mu_p = {mu}"
+        );
+        assert!(
+            p.phi_c <= prev.phi_c && p.phi_m <= prev.phi_m,
+            "mu_p = {mu}"
+        );
         assert!(p.mu_d > p.mu_c, "mu_d > mu_c at {mu}");
         assert!(p.phi_m < p.phi_c, "phi decreases with I at {mu}");
         // Smooth: the finite-difference slope of mu_c changes by little between steps of 5e-5
@@ -76,7 +98,14 @@ fn default_closure_is_monotone_smooth_and_physical() {
 }
 
 fn row(mu_p: f64, mu_c: f64, phi_c: f64) -> ClosureRow {
-    ClosureRow { mu_p, mu_c, mu_d: mu_c + 0.3, i0: 0.3, phi_c, phi_m: phi_c - 0.1 }
+    ClosureRow {
+        mu_p,
+        mu_c,
+        mu_d: mu_c + 0.3,
+        i0: 0.3,
+        phi_c,
+        phi_m: phi_c - 0.1,
+    }
 }
 
 #[test]
@@ -100,12 +129,20 @@ fn table_closure_interpolates_monotonically_and_clamps() {
     let mut prev = c.at(0.0);
     for k in 1..=1000 {
         let p = c.at(k as f64 / 1000.0);
-        assert!(p.mu_c >= prev.mu_c - 1e-15 && p.phi_c <= prev.phi_c + 1e-15, "k = {k}");
+        assert!(
+            p.mu_c >= prev.mu_c - 1e-15 && p.phi_c <= prev.phi_c + 1e-15,
+            "k = {k}"
+        );
         assert!(p.mu_c <= 0.39 + 1e-15);
         prev = p;
     }
     // A flat stretch stays flat (no wiggle): 0.5 -> 1.0 on a plateau.
-    let flat = Closure::from_rows(vec![row(0.0, 0.1, 0.64), row(0.5, 0.4, 0.58), row(1.0, 0.4, 0.58)]).unwrap();
+    let flat = Closure::from_rows(vec![
+        row(0.0, 0.1, 0.64),
+        row(0.5, 0.4, 0.58),
+        row(1.0, 0.4, 0.58),
+    ])
+    .unwrap();
     for k in 0..=100 {
         let mu = 0.5 + 0.5 * k as f64 / 100.0;
         assert!((flat.at(mu).mu_c - 0.4).abs() < 1e-15, "{mu}");
@@ -121,19 +158,31 @@ fn table_closure_interpolates_monotonically_and_clamps() {
             .map(|k| {
                 let mu = k as f64 / n as f64;
                 let p = d.at(mu);
-                ClosureRow { mu_p: mu, mu_c: p.mu_c, mu_d: p.mu_d, i0: p.i0, phi_c: p.phi_c, phi_m: p.phi_m }
+                ClosureRow {
+                    mu_p: mu,
+                    mu_c: p.mu_c,
+                    mu_d: p.mu_d,
+                    i0: p.i0,
+                    phi_c: p.phi_c,
+                    phi_m: p.phi_m,
+                }
             })
             .collect();
         Closure::from_rows(rows).unwrap()
     };
     let max_err = |t: &Closure| {
-        (0..=997).map(|k| {
-            let mu = k as f64 * 0.001 + 0.0005;
-            (t.at(mu).mu_c - d.at(mu).mu_c).abs()
-        }).fold(0.0, f64::max)
+        (0..=997)
+            .map(|k| {
+                let mu = k as f64 * 0.001 + 0.0005;
+                (t.at(mu).mu_c - d.at(mu).mu_c).abs()
+            })
+            .fold(0.0, f64::max)
     };
     let (e50, e200) = (max_err(&tab(50)), max_err(&tab(200)));
-    assert!(e50 < 0.01 && e200 < e50 / 12.0, "errors {e50} (h = 0.02), {e200} (h = 0.005)");
+    assert!(
+        e50 < 0.01 && e200 < e50 / 12.0,
+        "errors {e50} (h = 0.02), {e200} (h = 0.005)"
+    );
     let t = tab(50);
     assert_eq!(t.rows().unwrap().len(), 51);
     assert!(d.rows().is_none());
@@ -142,15 +191,78 @@ fn table_closure_interpolates_monotonically_and_clamps() {
 
 #[test]
 fn table_errors_name_row_and_column() {
-    let good = || vec![row(0.0, 0.1, 0.64), row(0.3, 0.3, 0.6), row(0.6, 0.38, 0.58)];
+    let good = || {
+        vec![
+            row(0.0, 0.1, 0.64),
+            row(0.3, 0.3, 0.6),
+            row(0.6, 0.38, 0.58),
+        ]
+    };
     let cases: Vec<(Vec<ClosureRow>, usize, &str)> = vec![
-        ({ let mut r = good(); r[2].mu_p = 0.3; r }, 2, "mu_p"),
-        ({ let mut r = good(); r[1].mu_p = -0.1; r }, 1, "mu_p"),
-        ({ let mut r = good(); r[1].i0 = 0.0; r }, 1, "I0"),
-        ({ let mut r = good(); r[0].phi_c = 1.2; r }, 0, "phi_c"),
-        ({ let mut r = good(); r[2].phi_m = f64::NAN; r }, 2, "phi_m"),
-        ({ let mut r = good(); r[1].mu_d = 0.1; r }, 1, "mu_d"),
-        ({ let mut r = good(); r[0].mu_c = -0.1; r[0].mu_d = 0.2; r }, 0, "mu_c"),
+        (
+            {
+                let mut r = good();
+                r[2].mu_p = 0.3;
+                r
+            },
+            2,
+            "mu_p",
+        ),
+        (
+            {
+                let mut r = good();
+                r[1].mu_p = -0.1;
+                r
+            },
+            1,
+            "mu_p",
+        ),
+        (
+            {
+                let mut r = good();
+                r[1].i0 = 0.0;
+                r
+            },
+            1,
+            "I0",
+        ),
+        (
+            {
+                let mut r = good();
+                r[0].phi_c = 1.2;
+                r
+            },
+            0,
+            "phi_c",
+        ),
+        (
+            {
+                let mut r = good();
+                r[2].phi_m = f64::NAN;
+                r
+            },
+            2,
+            "phi_m",
+        ),
+        (
+            {
+                let mut r = good();
+                r[1].mu_d = 0.1;
+                r
+            },
+            1,
+            "mu_d",
+        ),
+        (
+            {
+                let mut r = good();
+                r[0].mu_c = -0.1;
+                r[0].mu_d = 0.2;
+                r
+            },
+            0,
+            "mu_c",
+        ),
         (vec![row(0.0, 0.1, 0.64)], 1, "mu_p"),
     ];
     for (rows, want_row, want_col) in cases {
@@ -161,6 +273,15 @@ fn table_errors_name_row_and_column() {
             other => panic!("expected row {want_row} column {want_col}, got {other:?}"),
         }
     }
-    let msg = Closure::from_rows({ let mut r = good(); r[1].i0 = -2.0; r }).unwrap_err().to_string();
-    assert!(msg.contains("row 1") && msg.contains("I0") && msg.contains("-2"), "{msg}");
+    let msg = Closure::from_rows({
+        let mut r = good();
+        r[1].i0 = -2.0;
+        r
+    })
+    .unwrap_err()
+    .to_string();
+    assert!(
+        msg.contains("row 1") && msg.contains("I0") && msg.contains("-2"),
+        "{msg}"
+    );
 }

@@ -26,7 +26,10 @@ fn eq1_coating_thickness_hand_value() {
     let b = coating_thickness(3e-3, 1e-3, 1.0, 2500.0, 970.0).unwrap();
     assert!(close(b, 1.2875542802420758e-06, 1e-12), "b = {b}");
     // No polymer, no coating; tiny ratios keep full precision (first order: b ≈ d x/6).
-    assert_eq!(coating_thickness(3e-3, 0.0, 1.0, 2500.0, 970.0).unwrap(), 0.0);
+    assert_eq!(
+        coating_thickness(3e-3, 0.0, 1.0, 2500.0, 970.0).unwrap(),
+        0.0
+    );
     let x = 1e-12 * 2500.0 / 970.0;
     let b = coating_thickness(3e-3, 1e-12, 1.0, 2500.0, 970.0).unwrap();
     assert!(close(b, 3e-3 * x / 6.0, 1e-9), "b = {b}");
@@ -64,14 +67,24 @@ fn eq5_eq10_eq9_eq13_hand_values() {
     let (d, rho, p, i): (f64, f64, f64, f64) = (3e-3, 2500.0, 1000.0, 0.02);
     let gd = i * (p / rho).sqrt() / d;
     let r13 = contact_lubrication_ratio(gd * d, p * d * d, d, rho, ps);
-    assert!(close(r13, mean_lubrication_ratio(i, p / ps), 1e-12), "{r13}");
+    assert!(
+        close(r13, mean_lubrication_ratio(i, p / ps), 1e-12),
+        "{r13}"
+    );
     // eq. (5)/(10)/(13) chain: 𝓛/𝓛*∞ from first principles equals eq. (13).
     let (v, f_n, b, lsi) = (2e-3, 0.05, 200e-9, 3e-9);
     let ps = p_star(0.75, b, rho, d, lsi).unwrap();
     let direct = lubrication_number(0.75, v, b, f_n).unwrap() / lsi;
-    assert!(close(contact_lubrication_ratio(v, f_n, d, rho, ps), direct, 1e-12));
+    assert!(close(
+        contact_lubrication_ratio(v, f_n, d, rho, ps),
+        direct,
+        1e-12
+    ));
     // Unloaded contacts are fully lubricated, never NaN.
-    assert_eq!(contact_lubrication_ratio(1e-3, 0.0, d, rho, ps), f64::INFINITY);
+    assert_eq!(
+        contact_lubrication_ratio(1e-3, 0.0, d, rho, ps),
+        f64::INFINITY
+    );
     assert_eq!(law().mu_p(f64::INFINITY, 5.0), law().mu_lub(5.0));
 }
 
@@ -155,7 +168,12 @@ fn friction_law_validation_names_parameters() {
         }
     }
     let l = law();
-    for (x, b, name) in [(-1.0, 1.0, "l_ratio"), (f64::NAN, 1.0, "l_ratio"), (1.0, -0.5, "b_tilde"), (1.0, f64::INFINITY, "b_tilde")] {
+    for (x, b, name) in [
+        (-1.0, 1.0, "l_ratio"),
+        (f64::NAN, 1.0, "l_ratio"),
+        (1.0, -0.5, "b_tilde"),
+        (1.0, f64::INFINITY, "b_tilde"),
+    ] {
         match l.mu_p_checked(x, b) {
             Err(PhysicsError::InvalidParameter { name: n, .. }) => assert_eq!(n, name),
             other => panic!("expected error naming {name}, got {other:?}"),
@@ -164,7 +182,13 @@ fn friction_law_validation_names_parameters() {
     let msg = FrictionLaw::new(0.5, 0.7, 0.9).unwrap_err().to_string();
     assert!(msg.contains("mu_lub_inf") && msg.contains("0.7"), "{msg}");
     // The hot path never returns NaN, even for garbage.
-    for (x, b) in [(f64::NAN, 1.0), (-3.0, 1.0), (1.0, f64::NAN), (1.0, -2.0), (f64::INFINITY, 0.0)] {
+    for (x, b) in [
+        (f64::NAN, 1.0),
+        (-3.0, 1.0),
+        (1.0, f64::NAN),
+        (1.0, -2.0),
+        (f64::INFINITY, 0.0),
+    ] {
         assert!(l.mu_p(x, b).is_finite(), "{x} {b}");
     }
 }
@@ -204,13 +228,16 @@ fn eq8_is_not_monotone_in_b_tilde_below_the_transition() {
     // coatings, d μ_p/d r = Δ s (s − 1)/(s + 1)² < 0 at r = e^{−b̃} → 0, so μ_p rises (very
     // slightly) with b̃. The plateau μ_lub(b̃) and the high-𝓛 side do decrease with b̃.
     let l = law();
-    let (x, b) = (10f64.powf(-1.44), 11.0);
+    let (x, b): (f64, f64) = (10f64.powf(-1.44), 11.0);
     let rise = l.mu_p(x, b + 0.7) - l.mu_p(x, b);
-    let r = (-b as f64).exp();
+    let r = (-b).exp();
     let s = x.powf(2.0 / 0.9);
     let slope = 0.45 * s * (s - 1.0) / ((s + 1.0) * (s + 1.0));
-    let predicted = slope * ((-(b + 0.7) as f64).exp() - r);
-    assert!(rise > 0.0 && (rise - predicted).abs() < 0.01 * predicted.abs(), "{rise} vs {predicted}");
+    let predicted = slope * ((-(b + 0.7)).exp() - r);
+    assert!(
+        rise > 0.0 && (rise - predicted).abs() < 0.01 * predicted.abs(),
+        "{rise} vs {predicted}"
+    );
     assert!(l.mu_p(10.0, 3.0) < l.mu_p(10.0, 2.0));
     assert!(l.mu_p(0.5, 1.0) < l.mu_p(0.5, 0.5));
 }

@@ -5,7 +5,10 @@
 use sweep_physics::*;
 
 fn model(delta_l: f64) -> MeanField {
-    MeanField::new(FrictionLaw::model(delta_l).unwrap(), Closure::paper_default())
+    MeanField::new(
+        FrictionLaw::model(delta_l).unwrap(),
+        Closure::paper_default(),
+    )
 }
 
 fn ext(delta_l: f64) -> ExtendedMeanField {
@@ -14,7 +17,9 @@ fn ext(delta_l: f64) -> ExtendedMeanField {
 
 /// 31 log-spaced I in [1e-3, 1], as in Fig. 5.
 fn i_grid(n: usize) -> Vec<f64> {
-    (0..n).map(|k| 10f64.powf(-3.0 + 3.0 * k as f64 / (n - 1) as f64)).collect()
+    (0..n)
+        .map(|k| 10f64.powf(-3.0 + 3.0 * k as f64 / (n - 1) as f64))
+        .collect()
 }
 
 #[test]
@@ -40,18 +45,30 @@ fn fig5_high_pressure_is_the_dry_curve_low_pressure_the_lubricated_one() {
     for i in i_grid(31) {
         let dry = m.eval_constant_mu_p(i, 0.5).unwrap();
         let hi = m.eval(i, 1e8, 5.0).unwrap();
-        assert!((hi.mu - dry.mu).abs() < 1e-6 && (hi.phi - dry.phi).abs() < 1e-6, "I = {i}");
+        assert!(
+            (hi.mu - dry.mu).abs() < 1e-6 && (hi.phi - dry.phi).abs() < 1e-6,
+            "I = {i}"
+        );
         let lub = m.eval_constant_mu_p(i, m.law.mu_lub(5.0)).unwrap();
         let lo = m.eval(i, 1e-14, 5.0).unwrap();
-        assert!((lo.mu - lub.mu).abs() < 1e-6 && (lo.phi - lub.phi).abs() < 1e-6, "I = {i}");
+        assert!(
+            (lo.mu - lub.mu).abs() < 1e-6 && (lo.phi - lub.phi).abs() < 1e-6,
+            "I = {i}"
+        );
         // and μ_lub(5) = 0.053 is close to the μ_p = μ_lub∞ reference curve.
         let inf = m.eval_constant_mu_p(i, 0.05).unwrap();
         assert!((lo.mu - inf.mu).abs() < 0.01);
         // Every curve lies between the two references.
         for p in [1e-7, 1e-5, 1e-3, 1e-1, 10.0] {
             let x = m.eval(i, p, 5.0).unwrap();
-            assert!(x.mu <= dry.mu + 1e-12 && x.mu >= lub.mu - 1e-12, "I {i} P/P* {p}");
-            assert!(x.phi >= dry.phi - 1e-12 && x.phi <= lub.phi + 1e-12, "I {i} P/P* {p}");
+            assert!(
+                x.mu <= dry.mu + 1e-12 && x.mu >= lub.mu - 1e-12,
+                "I {i} P/P* {p}"
+            );
+            assert!(
+                x.phi >= dry.phi - 1e-12 && x.phi <= lub.phi + 1e-12,
+                "I {i} P/P* {p}"
+            );
         }
     }
     // The I → 0 limit is dry whatever the pressure.
@@ -74,18 +91,33 @@ fn max_drop(mus: &[f64]) -> f64 {
 fn fig5_intermediate_pressure_has_a_velocity_weakening_branch() {
     let m = model(0.9);
     let is = i_grid(61);
-    let mus: Vec<f64> = is.iter().map(|&i| m.eval(i, 1e-5, 5.0).unwrap().mu).collect();
-    let phis: Vec<f64> = is.iter().map(|&i| m.eval(i, 1e-5, 5.0).unwrap().phi).collect();
+    let mus: Vec<f64> = is
+        .iter()
+        .map(|&i| m.eval(i, 1e-5, 5.0).unwrap().mu)
+        .collect();
+    let phis: Vec<f64> = is
+        .iter()
+        .map(|&i| m.eval(i, 1e-5, 5.0).unwrap().phi)
+        .collect();
     // μ decreases with I over a branch, then rises again towards the inertial regime.
-    let kmin = (0..mus.len()).min_by(|&a, &b| mus[a].total_cmp(&mus[b])).unwrap();
+    let kmin = (0..mus.len())
+        .min_by(|&a, &b| mus[a].total_cmp(&mus[b]))
+        .unwrap();
     assert!(kmin > 0 && kmin < mus.len() - 1, "minimum inside the range");
-    assert!(mus[0] - mus[kmin] > 0.1, "weakening by {}", mus[0] - mus[kmin]);
+    assert!(
+        mus[0] - mus[kmin] > 0.1,
+        "weakening by {}",
+        mus[0] - mus[kmin]
+    );
     assert!(mus[mus.len() - 1] > mus[kmin] + 0.1);
     // φ increases with I on the weakening branch (shear-densifying), then decreases.
     assert!(phis[kmin] > phis[0] + 0.01);
     assert!(max_drop(&mus) > 0.15);
     // At P ≫ P* there is no such branch.
-    let dry: Vec<f64> = is.iter().map(|&i| m.eval(i, 1e3, 5.0).unwrap().mu).collect();
+    let dry: Vec<f64> = is
+        .iter()
+        .map(|&i| m.eval(i, 1e3, 5.0).unwrap().mu)
+        .collect();
     assert!(max_drop(&dry) < 1e-9);
 }
 
@@ -95,13 +127,24 @@ fn fig5_larger_coating_lowers_mu_and_raises_phi() {
     let bs = [1.0, 2.0, 3.5, 5.0];
     for i in i_grid(31).into_iter().filter(|&i| i >= 1e-2) {
         for w in bs.windows(2) {
-            let (a, b) = (m.eval(i, 1e-5, w[0]).unwrap(), m.eval(i, 1e-5, w[1]).unwrap());
-            assert!(b.mu < a.mu && b.phi > a.phi, "I {i}: b̃ {} -> {}", w[0], w[1]);
+            let (a, b) = (
+                m.eval(i, 1e-5, w[0]).unwrap(),
+                m.eval(i, 1e-5, w[1]).unwrap(),
+            );
+            assert!(
+                b.mu < a.mu && b.phi > a.phi,
+                "I {i}: b̃ {} -> {}",
+                w[0],
+                w[1]
+            );
         }
     }
     // The lubricated plateau (P ≪ P*) is ordered at every I.
     for i in i_grid(31) {
-        let (a, b) = (m.eval(i, 1e-14, 1.0).unwrap(), m.eval(i, 1e-14, 5.0).unwrap());
+        let (a, b) = (
+            m.eval(i, 1e-14, 1.0).unwrap(),
+            m.eval(i, 1e-14, 5.0).unwrap(),
+        );
         assert!(b.mu < a.mu - 0.05 && b.phi > a.phi + 0.01, "I {i}");
     }
 }
@@ -113,10 +156,17 @@ fn fig5_smaller_delta_l_is_more_non_monotonic() {
         .iter()
         .map(|&dl| {
             let m = model(dl);
-            max_drop(&is.iter().map(|&i| m.eval(i, 1e-5, 5.0).unwrap().mu).collect::<Vec<_>>())
+            max_drop(
+                &is.iter()
+                    .map(|&i| m.eval(i, 1e-5, 5.0).unwrap().mu)
+                    .collect::<Vec<_>>(),
+            )
         })
         .collect();
-    assert!(drops[0] > drops[1] + 0.01 && drops[1] > drops[2] + 0.03, "{drops:?}");
+    assert!(
+        drops[0] > drops[1] + 0.01 && drops[1] > drops[2] + 0.03,
+        "{drops:?}"
+    );
 }
 
 #[test]
@@ -140,12 +190,27 @@ fn meanfield_rejects_non_physical_state() {
     }
     let mut bad = model(0.9);
     bad.law.delta_l = -1.0;
-    assert!(matches!(bad.eval(0.1, 1.0, 1.0), Err(PhysicsError::InvalidParameter { name: "delta_l", .. })));
     assert!(matches!(
-        ExtendedMeanField::new(model(0.9), ContactDistribution { beta: 2.0, ..Default::default() }),
+        bad.eval(0.1, 1.0, 1.0),
+        Err(PhysicsError::InvalidParameter {
+            name: "delta_l",
+            ..
+        })
+    ));
+    assert!(matches!(
+        ExtendedMeanField::new(
+            model(0.9),
+            ContactDistribution {
+                beta: 2.0,
+                ..Default::default()
+            }
+        ),
         Err(PhysicsError::InvalidParameter { name: "beta", .. })
     ));
-    assert!(matches!(m.eval_constant_mu_p(0.1, -0.2), Err(PhysicsError::InvalidParameter { name: "mu_p", .. })));
+    assert!(matches!(
+        m.eval_constant_mu_p(0.1, -0.2),
+        Err(PhysicsError::InvalidParameter { name: "mu_p", .. })
+    ));
 }
 
 // ---------------------------------------------------------------------------------------------
@@ -159,7 +224,8 @@ fn reference(law: &FrictionLaw, dist: &ContactDistribution, ln_lam: f64, b: f64)
     let (a, beta) = (dist.alpha, dist.beta);
     let (w0, w1, h) = (-60.0, 80.0, 0.004);
     let n = ((w1 - w0) / h) as usize;
-    let f = |w: f64| law.mu_p((ln_lam + w).exp(), b) * a * (2.0 * w).exp() / (1.0 + (beta * w).exp());
+    let f =
+        |w: f64| law.mu_p((ln_lam + w).exp(), b) * a * (2.0 * w).exp() / (1.0 + (beta * w).exp());
     let mut s = 0.5 * (f(w0) + f(w1));
     for k in 1..n {
         s += f(w0 + k as f64 * h);
@@ -182,7 +248,10 @@ fn distribution_mass_closed_form() {
     assert!((d.mass() - 0.9360816892765341).abs() < 1e-13);
     // Against an independent trapezoid quadrature of the density, for several β.
     for beta in [2.2, 2.65, 4.0, 6.0] {
-        let d = ContactDistribution { beta, ..Default::default() };
+        let d = ContactDistribution {
+            beta,
+            ..Default::default()
+        };
         let h = 0.002;
         let mut s = 0.0;
         let mut w = -60.0;
@@ -192,12 +261,19 @@ fn distribution_mass_closed_form() {
             w += h;
         }
         let tail_bound = d.alpha * ((2.0 - beta) * w).exp() / (beta - 2.0);
-        assert!((s - d.mass()).abs() < 1e-9 + tail_bound, "beta {beta}: {s} vs {}", d.mass());
+        assert!(
+            (s - d.mass()).abs() < 1e-9 + tail_bound,
+            "beta {beta}: {s} vs {}",
+            d.mass()
+        );
     }
     // Peak of u/(1+u^β) at u = (β−1)^(−1/β) ≈ 0.827, not at 1.
     let d = ContactDistribution::default();
     let u_peak = (d.beta - 1.0).powf(-1.0 / d.beta);
-    assert!(d.density_u(u_peak) > d.density_u(u_peak * 1.001) && d.density_u(u_peak) > d.density_u(u_peak / 1.001));
+    assert!(
+        d.density_u(u_peak) > d.density_u(u_peak * 1.001)
+            && d.density_u(u_peak) > d.density_u(u_peak / 1.001)
+    );
     assert!((u_peak - 0.8276).abs() < 1e-3);
 }
 
@@ -207,8 +283,12 @@ fn extended_integral_matches_reference_within_its_stated_bound() {
     for beta in [2.2, 2.65, 4.0, 6.0] {
         for dl in [0.05, 0.1, 0.3, 0.5, 0.9, 2.0, 5.0] {
             let law = FrictionLaw::model(dl).unwrap();
-            let dist = ContactDistribution { beta, ..Default::default() };
-            let e = ExtendedMeanField::new(MeanField::new(law, Closure::paper_default()), dist).unwrap();
+            let dist = ContactDistribution {
+                beta,
+                ..Default::default()
+            };
+            let e = ExtendedMeanField::new(MeanField::new(law, Closure::paper_default()), dist)
+                .unwrap();
             for ln_lam in [-18.0, -9.0, -4.0, -2.5, -1.0, -0.3, 0.0, 0.7, 2.0, 5.0, 9.0] {
                 for b in [0.3, 5.0] {
                     // Choose I = 0.01 and P/P* so that ln(𝓛_max/𝓛*∞) = ln_lam.
@@ -217,7 +297,9 @@ fn extended_integral_matches_reference_within_its_stated_bound() {
                     let got = e.mu_p_bar(i, ln_p.exp(), b).unwrap();
                     let want = reference(&law, &dist, ln_lam, b);
                     let err = (got.mu_p_bar - want).abs();
-                    if err > worst { eprintln!("new worst {err:e}: beta {beta} dl {dl} lnλ {ln_lam} b {b} bound {:e} n {}", got.error_bound, got.evaluations); }
+                    if err > worst {
+                        eprintln!("new worst {err:e}: beta {beta} dl {dl} lnλ {ln_lam} b {b} bound {:e} n {}", got.error_bound, got.evaluations);
+                    }
                     worst = worst.max(err);
                     assert!(got.error_bound <= 3.1e-11, "bound {}", got.error_bound);
                     assert!(err <= got.error_bound, "beta {beta} dl {dl} lnλ {ln_lam} b {b}: {} vs {want}, err {err:e} > bound {:e}", got.mu_p_bar, got.error_bound);
@@ -243,7 +325,10 @@ fn extended_normalisation_maps_constant_law_to_itself() {
     assert!((deep.mu_p_bar - 0.5).abs() <= deep.error_bound, "{deep:?}");
     // All contacts far above: μ̄_p = μ_lub(b̃).
     let high = e.mu_p_bar(1.0, 1e-40, 5.0).unwrap();
-    assert!((high.mu_p_bar - e.base.law.mu_lub(5.0)).abs() <= high.error_bound, "{high:?}");
+    assert!(
+        (high.mu_p_bar - e.base.law.mu_lub(5.0)).abs() <= high.error_bound,
+        "{high:?}"
+    );
     // Bounded between μ_lub and μ_dry everywhere.
     for p in [1e-9, 1e-5, 1e-1, 1e3] {
         for i in i_grid(7) {
@@ -268,7 +353,9 @@ fn extended_mutated_fields_are_honoured() {
 fn max_slope(f: impl Fn(f64) -> f64) -> f64 {
     let is = i_grid(301);
     let h = (is[1] / is[0]).ln();
-    is.windows(3).map(|w| ((f(w[2]) - f(w[0])) / (2.0 * h)).abs()).fold(0.0, f64::max)
+    is.windows(3)
+        .map(|w| ((f(w[2]) - f(w[0])) / (2.0 * h)).abs())
+        .fold(0.0, f64::max)
 }
 
 #[test]
@@ -286,8 +373,14 @@ fn extended_transition_is_smoother_than_basic() {
     let m = model(0.9);
     for i in i_grid(7) {
         let dry = m.eval_constant_mu_p(i, 0.5).unwrap().mu;
-        assert!((e.eval(i, 1e12, 5.0).unwrap().mu - dry).abs() < 1e-4, "I {i}");
+        assert!(
+            (e.eval(i, 1e12, 5.0).unwrap().mu - dry).abs() < 1e-4,
+            "I {i}"
+        );
         let lub = m.eval_constant_mu_p(i, m.law.mu_lub(5.0)).unwrap().mu;
-        assert!((e.eval(i, 1e-16, 5.0).unwrap().mu - lub).abs() < 1e-4, "I {i}");
+        assert!(
+            (e.eval(i, 1e-16, 5.0).unwrap().mu - lub).abs() < 1e-4,
+            "I {i}"
+        );
     }
 }

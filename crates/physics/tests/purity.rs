@@ -8,9 +8,28 @@ const PHYSICS_ALLOWED: &[&str] = &["thiserror"];
 const DEM_ALLOWED: &[&str] = &["thiserror", "rayon", "sweep-physics"];
 
 /// Path-like tokens that are forbidden in pure sources (after stripping comments).
-const FORBIDDEN_PATHS: &[&str] = &["std::fs", "std::net", "std::io::Write", "io::Write", "std::process", "std::os::unix::net"];
+const FORBIDDEN_PATHS: &[&str] = &[
+    "std::fs",
+    "std::net",
+    "std::io::Write",
+    "io::Write",
+    "std::process",
+    "std::os::unix::net",
+];
 /// Identifiers that are forbidden anywhere in pure sources (after stripping comments).
-const FORBIDDEN_IDENTS: &[&str] = &["File", "OpenOptions", "TcpStream", "TcpListener", "UdpSocket", "tokio", "tonic", "arrow", "parquet", "prost", "async_std"];
+const FORBIDDEN_IDENTS: &[&str] = &[
+    "File",
+    "OpenOptions",
+    "TcpStream",
+    "TcpListener",
+    "UdpSocket",
+    "tokio",
+    "tonic",
+    "arrow",
+    "parquet",
+    "prost",
+    "async_std",
+];
 
 /// The non-dev dependency names of a Cargo manifest: keys in `[dependencies]`,
 /// `[build-dependencies]`, `[target.*.dependencies]` (and their `[... .name]` sub-tables).
@@ -122,9 +141,15 @@ fn violations(src: &str) -> Vec<String> {
         }
     }
     for (start, _) in compact.match_indices("std::{") {
-        let group: String = compact[start + 6..].chars().take_while(|&c| c != ';').collect();
+        let group: String = compact[start + 6..]
+            .chars()
+            .take_while(|&c| c != ';')
+            .collect();
         for word in ["fs", "net", "Write", "process"] {
-            if group.split(|c: char| !c.is_alphanumeric() && c != '_').any(|w| w == word) {
+            if group
+                .split(|c: char| !c.is_alphanumeric() && c != '_')
+                .any(|w| w == word)
+            {
                 found.push(format!("imports `{word}` from std"));
             }
         }
@@ -140,7 +165,9 @@ fn violations(src: &str) -> Vec<String> {
 }
 
 fn rust_files(dir: &Path, out: &mut Vec<PathBuf>) {
-    let Ok(entries) = std::fs::read_dir(dir) else { return };
+    let Ok(entries) = std::fs::read_dir(dir) else {
+        return;
+    };
     for e in entries.flatten() {
         let p = e.path();
         if p.is_dir() {
@@ -157,12 +184,19 @@ fn check_crate(dir: &Path, allowed: &[&str]) -> Vec<String> {
         .unwrap_or_else(|e| panic!("{}: {e}", dir.join("Cargo.toml").display()));
     for d in dependencies(&manifest) {
         if !allowed.contains(&d.as_str()) {
-            problems.push(format!("{}: dependency `{d}` is not in the purity allowlist {allowed:?}", dir.join("Cargo.toml").display()));
+            problems.push(format!(
+                "{}: dependency `{d}` is not in the purity allowlist {allowed:?}",
+                dir.join("Cargo.toml").display()
+            ));
         }
     }
     let mut files = Vec::new();
     rust_files(&dir.join("src"), &mut files);
-    assert!(!files.is_empty(), "no sources under {}", dir.join("src").display());
+    assert!(
+        !files.is_empty(),
+        "no sources under {}",
+        dir.join("src").display()
+    );
     for f in files {
         let src = std::fs::read_to_string(&f).unwrap();
         for v in violations(&src) {
@@ -177,7 +211,11 @@ fn physics_and_dem_are_pure() {
     let here = Path::new(env!("CARGO_MANIFEST_DIR"));
     let mut problems = check_crate(here, PHYSICS_ALLOWED);
     problems.extend(check_crate(&here.join("../dem"), DEM_ALLOWED));
-    assert!(problems.is_empty(), "purity violations:\n{}", problems.join("\n"));
+    assert!(
+        problems.is_empty(),
+        "purity violations:\n{}",
+        problems.join("\n")
+    );
 }
 
 // The checker itself must catch what it claims to catch.
@@ -200,7 +238,17 @@ prost-build = "0.14"
 [dev-dependencies]
 proptest = "1"
 "#;
-    assert_eq!(dependencies(m), vec!["libc", "parquet", "prost-build", "rayon", "thiserror", "tokio"]);
+    assert_eq!(
+        dependencies(m),
+        vec![
+            "libc",
+            "parquet",
+            "prost-build",
+            "rayon",
+            "thiserror",
+            "tokio"
+        ]
+    );
 }
 
 #[test]
@@ -227,6 +275,10 @@ fn checker_flags_io_in_sources() {
         "use std::f64::consts::PI;",
         "let s = \"arrow\";",
     ] {
-        assert!(violations(ok).is_empty(), "falsely flagged: {ok}: {:?}", violations(ok));
+        assert!(
+            violations(ok).is_empty(),
+            "falsely flagged: {ok}: {:?}",
+            violations(ok)
+        );
     }
 }

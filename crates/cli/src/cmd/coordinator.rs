@@ -67,7 +67,7 @@ pub fn run(args: CoordinatorArgs) -> anyhow::Result<ExitCode> {
         let coord = Coordinator::new(cfg);
         for g in &args.submit {
             let grid = sweep_grid::Grid::from_file(g)?;
-            let base = std::path::absolute(g.parent().unwrap_or(std::path::Path::new(".")))?;
+            let base = std::path::absolute(g.parent().filter(|p| !p.as_os_str().is_empty()).unwrap_or(std::path::Path::new(".")))?;
             let out = args.out.clone().map(|o| std::path::absolute(&o).unwrap_or(o));
             let r = coord
                 .submit(sweep_rpc::pb::SubmitSweepRequest {

@@ -9,7 +9,9 @@ use std::io::Write;
 use std::process::ExitCode;
 
 use anyhow::Context;
-use sweep_physics::{Closure, ContactDistribution, ExtendedMeanField, FlowPoint, FrictionLaw, MeanField};
+use sweep_physics::{
+    Closure, ContactDistribution, ExtendedMeanField, FlowPoint, FrictionLaw, MeanField,
+};
 
 /// Which model evaluates the curve.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
@@ -67,8 +69,14 @@ pub struct FlowCurveArgs {
 
 /// The log-spaced inertial numbers of the curve (n = 1 gives `i_min`).
 pub fn i_values(i_min: f64, i_max: f64, n: usize) -> anyhow::Result<Vec<f64>> {
-    anyhow::ensure!(i_min.is_finite() && i_min > 0.0, "--i-min must be finite and > 0 (got {i_min})");
-    anyhow::ensure!(i_max.is_finite() && i_max >= i_min, "--i-max must be finite and >= --i-min (got {i_max})");
+    anyhow::ensure!(
+        i_min.is_finite() && i_min > 0.0,
+        "--i-min must be finite and > 0 (got {i_min})"
+    );
+    anyhow::ensure!(
+        i_max.is_finite() && i_max >= i_min,
+        "--i-max must be finite and >= --i-min (got {i_max})"
+    );
     anyhow::ensure!(n >= 1, "--n must be >= 1");
     if n == 1 {
         return Ok(vec![i_min]);
@@ -93,13 +101,17 @@ pub fn run(args: FlowCurveArgs) -> anyhow::Result<ExitCode> {
 
 /// Evaluates the curve and writes it in the requested format.
 pub fn render(args: &FlowCurveArgs, out: &mut impl Write) -> anyhow::Result<()> {
-    let law = FrictionLaw::new(args.mu_dry, args.mu_lub_inf, args.delta_l).context("friction law")?;
+    let law =
+        FrictionLaw::new(args.mu_dry, args.mu_lub_inf, args.delta_l).context("friction law")?;
     let base = MeanField::new(law, Closure::paper_default());
     let is = i_values(args.i_min, args.i_max, args.n)?;
     let points: Vec<(f64, FlowPoint)> = match args.model {
         Model::Meanfield => is
             .iter()
-            .map(|&i| base.eval(i, args.p_over_pstar, args.b_tilde).map(|p| (i, p)))
+            .map(|&i| {
+                base.eval(i, args.p_over_pstar, args.b_tilde)
+                    .map(|p| (i, p))
+            })
             .collect::<Result<_, _>>()?,
         Model::MeanfieldExt => {
             let ext = ExtendedMeanField::new(base, ContactDistribution::default())?;
@@ -164,11 +176,22 @@ mod tests {
 
     #[test]
     fn defaults_give_31_log_spaced_points_from_1e_3_to_1() {
-        let text = csv(&["--p-over-pstar", "1e-5", "--b-tilde", "5", "--delta-l", "0.9"]).unwrap();
+        let text = csv(&[
+            "--p-over-pstar",
+            "1e-5",
+            "--b-tilde",
+            "5",
+            "--delta-l",
+            "0.9",
+        ])
+        .unwrap();
         let lines: Vec<&str> = text.lines().collect();
         assert_eq!(lines[0], "I,mu,phi,mu_p_eff");
         assert_eq!(lines.len(), 32);
-        let is: Vec<f64> = lines[1..].iter().map(|l| l.split(',').next().unwrap().parse().unwrap()).collect();
+        let is: Vec<f64> = lines[1..]
+            .iter()
+            .map(|l| l.split(',').next().unwrap().parse().unwrap())
+            .collect();
         assert_eq!(is[0], 1e-3);
         assert_eq!(is[30], 1.0);
         for w in is.windows(2) {
@@ -185,8 +208,28 @@ mod tests {
 
     #[test]
     fn options_and_json() {
-        let args = ["--p-over-pstar", "1e-3", "--b-tilde", "3.5", "--delta-l", "0.5", "--model", "meanfield_ext",
-            "--i-min", "0.01", "--i-max", "0.1", "--n", "3", "--format", "json", "--mu-dry", "0.4", "--mu-lub-inf", "0.02"];
+        let args = [
+            "--p-over-pstar",
+            "1e-3",
+            "--b-tilde",
+            "3.5",
+            "--delta-l",
+            "0.5",
+            "--model",
+            "meanfield_ext",
+            "--i-min",
+            "0.01",
+            "--i-max",
+            "0.1",
+            "--n",
+            "3",
+            "--format",
+            "json",
+            "--mu-dry",
+            "0.4",
+            "--mu-lub-inf",
+            "0.02",
+        ];
         let mut buf = Vec::new();
         render(&parse(&args), &mut buf).unwrap();
         let doc: serde_json::Value = serde_json::from_slice(&buf).unwrap();
@@ -195,7 +238,10 @@ mod tests {
         assert_eq!(pts.len(), 3);
         assert_eq!(pts[0]["I"], 0.01);
         let ext = ExtendedMeanField::new(
-            MeanField::new(FrictionLaw::new(0.4, 0.02, 0.5).unwrap(), Closure::paper_default()),
+            MeanField::new(
+                FrictionLaw::new(0.4, 0.02, 0.5).unwrap(),
+                Closure::paper_default(),
+            ),
             ContactDistribution::default(),
         )
         .unwrap();
@@ -209,9 +255,39 @@ mod tests {
         assert!(format!("{err:#}").contains("p_over_pstar"), "{err:#}");
         let err = csv(&["--p-over-pstar", "1", "--b-tilde", "5", "--delta-l", "0"]).unwrap_err();
         assert!(format!("{err:#}").contains("delta_l"), "{err:#}");
-        let err = csv(&["--p-over-pstar", "1", "--b-tilde", "5", "--delta-l", "1", "--mu-lub-inf", "0.6"]).unwrap_err();
+        let err = csv(&[
+            "--p-over-pstar",
+            "1",
+            "--b-tilde",
+            "5",
+            "--delta-l",
+            "1",
+            "--mu-lub-inf",
+            "0.6",
+        ])
+        .unwrap_err();
         assert!(format!("{err:#}").contains("mu_lub_inf"), "{err:#}");
-        assert!(csv(&["--p-over-pstar", "1", "--b-tilde", "5", "--delta-l", "1", "--i-min", "0"]).is_err());
-        assert!(csv(&["--p-over-pstar", "1", "--b-tilde", "5", "--delta-l", "1", "--n", "0"]).is_err());
+        assert!(csv(&[
+            "--p-over-pstar",
+            "1",
+            "--b-tilde",
+            "5",
+            "--delta-l",
+            "1",
+            "--i-min",
+            "0"
+        ])
+        .is_err());
+        assert!(csv(&[
+            "--p-over-pstar",
+            "1",
+            "--b-tilde",
+            "5",
+            "--delta-l",
+            "1",
+            "--n",
+            "0"
+        ])
+        .is_err());
     }
 }

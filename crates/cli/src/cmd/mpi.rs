@@ -36,12 +36,14 @@ pub fn run(args: MpiArgs) -> anyhow::Result<ExitCode> {
 
 #[cfg(feature = "mpi")]
 pub fn run(args: MpiArgs) -> anyhow::Result<ExitCode> {
-    use anyhow::Context;
     if args.batch == 0 || args.flush_rows == 0 {
         anyhow::bail!("--batch and --flush-rows must be at least 1");
     }
     if !(args.flush_seconds.is_finite() && args.flush_seconds > 0.0) {
-        anyhow::bail!("--flush-seconds must be a positive number of seconds, got {}", args.flush_seconds);
+        anyhow::bail!(
+            "--flush-seconds must be a positive number of seconds, got {}",
+            args.flush_seconds
+        );
     }
     let config = sweep_mpi::Config {
         grid: args.grid.clone(),
@@ -58,13 +60,18 @@ pub fn run(args: MpiArgs) -> anyhow::Result<ExitCode> {
         Ok(r) => r,
         // Workers stop quietly when rank 0 refused the job; rank 0 prints the reason.
         Err(sweep_mpi::Error::Refused(_)) => return Ok(ExitCode::FAILURE),
-        Err(e) => return Err(e).with_context(|| format!("sweep mpi {}", args.grid.display())),
+        // The library's errors name the file (and line) themselves.
+        Err(e) => return Err(e.into()),
     };
     if report.rank != 0 {
         return Ok(ExitCode::SUCCESS);
     }
     let secs = report.elapsed.as_secs_f64();
-    let out = report.out.as_ref().map(|p| p.display().to_string()).unwrap_or_default();
+    let out = report
+        .out
+        .as_ref()
+        .map(|p| p.display().to_string())
+        .unwrap_or_default();
     eprintln!(
         "sweep mpi: {} points, {} already done, {} computed on {} rank(s) in {:.2} s ({:.0} points/s) -> {}",
         report.total,

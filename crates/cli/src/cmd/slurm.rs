@@ -114,8 +114,9 @@ impl Profile {
             return Ok(Profile::builtin_default());
         }
         let path = Path::new(spec);
-        let text = std::fs::read_to_string(path)
-            .with_context(|| format!("cluster profile {spec}: cannot read (the built-in profile is `default`)"))?;
+        let text = std::fs::read_to_string(path).with_context(|| {
+            format!("cluster profile {spec}: cannot read (the built-in profile is `default`)")
+        })?;
         Profile::parse(&text, spec)
     }
 
@@ -146,7 +147,8 @@ impl Profile {
                 "srun_mpi" => p.srun_mpi = entry.value.scalar(&at)?,
                 "port" => {
                     let v: u32 = entry.value.positive(&at)?;
-                    p.port = u16::try_from(v).map_err(|_| anyhow::anyhow!("{at}: port {v} is above 65535"))?;
+                    p.port = u16::try_from(v)
+                        .map_err(|_| anyhow::anyhow!("{at}: port {v} is above 65535"))?;
                 }
                 "binary" => p.binary = entry.value.scalar(&at)?,
                 "modules" => p.modules = entry.value.list()?,
@@ -177,7 +179,8 @@ impl Profile {
                 check_directive_value(v).map_err(|e| anyhow::anyhow!("{file}: `{k}`: {e}"))?;
             }
         }
-        check_directive_value(&self.srun_mpi).map_err(|e| anyhow::anyhow!("{file}: `srun_mpi`: {e}"))?;
+        check_directive_value(&self.srun_mpi)
+            .map_err(|e| anyhow::anyhow!("{file}: `srun_mpi`: {e}"))?;
         for m in &self.modules {
             check_directive_value(m).map_err(|e| anyhow::anyhow!("{file}: `modules`: {e}"))?;
         }
@@ -261,8 +264,13 @@ fn check_directive_value(v: &str) -> Result<(), String> {
     if v.is_empty() {
         return Err("empty value".into());
     }
-    match v.chars().find(|c| !(c.is_ascii_alphanumeric() || "_.,:=+@/%-".contains(*c))) {
-        Some(c) => Err(format!("`{v}` contains `{c}` (allowed: letters, digits and _.,:=+@/%-)")),
+    match v
+        .chars()
+        .find(|c| !(c.is_ascii_alphanumeric() || "_.,:=+@/%-".contains(*c)))
+    {
+        Some(c) => Err(format!(
+            "`{v}` contains `{c}` (allowed: letters, digits and _.,:=+@/%-)"
+        )),
         None => Ok(()),
     }
 }
@@ -380,7 +388,11 @@ fn parse_flat(text: &str, file: &str) -> anyhow::Result<Vec<Entry>> {
             continue;
         }
         let at = format!("{file}:{line_no}");
-        if let Some(item) = trimmed.strip_prefix("- ").or(if trimmed == "-" { Some("") } else { None }) {
+        if let Some(item) =
+            trimmed
+                .strip_prefix("- ")
+                .or(if trimmed == "-" { Some("") } else { None })
+        {
             let Some(idx) = open_list else {
                 bail!("{at}: list item outside a list key");
             };
@@ -410,15 +422,19 @@ fn parse_flat(text: &str, file: &str) -> anyhow::Result<Vec<Entry>> {
         let at_key = format!("{at}: `{key}`");
         let v = value.trim();
         let value = if let Some(inner) = v.strip_prefix('[') {
-            let inner = inner
-                .strip_suffix(']')
-                .ok_or_else(|| anyhow::anyhow!("{at_key}: list not closed with `]` on the same line"))?;
+            let inner = inner.strip_suffix(']').ok_or_else(|| {
+                anyhow::anyhow!("{at_key}: list not closed with `]` on the same line")
+            })?;
             Value::List(split_list(inner, &at_key)?)
         } else {
             Value::Scalar(unquote(v, &at_key)?)
         };
         open_list = if v.is_empty() { Some(out.len()) } else { None };
-        out.push(Entry { line: line_no, key, value });
+        out.push(Entry {
+            line: line_no,
+            key,
+            value,
+        });
     }
     Ok(out)
 }
@@ -448,7 +464,13 @@ pub fn render(job: &Job, profile: &Profile) -> anyhow::Result<String> {
     let name: String = job
         .name
         .chars()
-        .map(|c| if c.is_ascii_alphanumeric() || "_.-".contains(c) { c } else { '_' })
+        .map(|c| {
+            if c.is_ascii_alphanumeric() || "_.-".contains(c) {
+                c
+            } else {
+                '_'
+            }
+        })
         .collect();
     let cpus = profile
         .cpus_per_task
@@ -488,7 +510,9 @@ pub fn render(job: &Job, profile: &Profile) -> anyhow::Result<String> {
         setup.push(":".into());
     }
     let path_str = |p: &Path| -> anyhow::Result<String> {
-        let s = p.to_str().with_context(|| format!("path {} is not UTF-8", p.display()))?;
+        let s = p
+            .to_str()
+            .with_context(|| format!("path {} is not UTF-8", p.display()))?;
         if s.contains('\n') {
             bail!("path {s:?} contains a newline");
         }
@@ -504,7 +528,14 @@ pub fn render(job: &Job, profile: &Profile) -> anyhow::Result<String> {
         ("@@BINARY@@", sh_quote(&profile.binary)),
         ("@@GRID@@", path_str(&job.grid)?),
         ("@@OUT@@", path_str(&job.out)?),
-        ("@@MODE@@", if profile.mode == Mode::Mpi { "mpi".into() } else { "workers".into() }),
+        (
+            "@@MODE@@",
+            if profile.mode == Mode::Mpi {
+                "mpi".into()
+            } else {
+                "workers".into()
+            },
+        ),
         ("@@PORT@@", profile.port.to_string()),
         ("@@SRUN_MPI@@", sh_quote(&profile.srun_mpi)),
         ("@@DRAIN_SECONDS@@", drain.to_string()),
@@ -515,7 +546,10 @@ pub fn render(job: &Job, profile: &Profile) -> anyhow::Result<String> {
         s = s.replace(k, v);
     }
     if let Some(pos) = s.find("@@") {
-        bail!("internal: unrendered placeholder near `{}`", &s[pos..(pos + 30).min(s.len())]);
+        bail!(
+            "internal: unrendered placeholder near `{}`",
+            &s[pos..(pos + 30).min(s.len())]
+        );
     }
     Ok(s)
 }
@@ -524,25 +558,37 @@ fn absolute(p: &Path) -> anyhow::Result<PathBuf> {
     if p.is_absolute() {
         Ok(p.to_path_buf())
     } else {
-        Ok(std::env::current_dir().context("current directory")?.join(p))
+        Ok(std::env::current_dir()
+            .context("current directory")?
+            .join(p))
     }
 }
 
 fn find_on_path(exe: &str) -> Option<PathBuf> {
     let path = std::env::var_os("PATH")?;
-    std::env::split_paths(&path).map(|d| d.join(exe)).find(|p| p.is_file())
+    std::env::split_paths(&path)
+        .map(|d| d.join(exe))
+        .find(|p| p.is_file())
 }
 
 /// `sweep submit GRID --slurm PROFILE [--dry-run] [--out DIR]`: render the sbatch file; with
 /// `dry_run` print it, otherwise write it beside the grid's results (`sweep-NAME.sbatch` in the
 /// working directory) and run `sbatch` on it.
-pub fn submit(grid_path: &Path, profile: &str, dry_run: bool, out: Option<&Path>) -> anyhow::Result<ExitCode> {
+pub fn submit(
+    grid_path: &Path,
+    profile: &str,
+    dry_run: bool,
+    out: Option<&Path>,
+) -> anyhow::Result<ExitCode> {
     let grid = sweep_grid::Grid::from_file(grid_path)?;
     let profile = Profile::load(profile)?;
     let out = match (out, &grid.output) {
         (Some(o), _) => o.to_path_buf(),
         (None, Some(o)) => o.clone(),
-        (None, None) => bail!("{}: the grid has no `output` and no --out was given", grid_path.display()),
+        (None, None) => bail!(
+            "{}: the grid has no `output` and no --out was given",
+            grid_path.display()
+        ),
     };
     let job = Job {
         name: grid.name.clone(),
@@ -556,7 +602,13 @@ pub fn submit(grid_path: &Path, profile: &str, dry_run: bool, out: Option<&Path>
         print!("{script}");
         return Ok(ExitCode::SUCCESS);
     }
-    let file = PathBuf::from(format!("sweep-{}.sbatch", job.name.replace(|c: char| !c.is_ascii_alphanumeric() && c != '-' && c != '_', "_")));
+    let file = PathBuf::from(format!(
+        "sweep-{}.sbatch",
+        job.name.replace(
+            |c: char| !c.is_ascii_alphanumeric() && c != '-' && c != '_',
+            "_"
+        )
+    ));
     std::fs::write(&file, &script).with_context(|| format!("writing {}", file.display()))?;
     let Some(sbatch) = find_on_path("sbatch") else {
         bail!(
@@ -613,14 +665,22 @@ mod tests {
         assert!(s.contains("#SBATCH --requeue\n"));
         assert!(s.contains("#SBATCH --ntasks-per-node=16\n"));
         assert!(s.contains("#SBATCH --cpus-per-task=1\n"));
-        assert!(!s.contains("--partition"), "no partition unless the profile names one");
+        assert!(
+            !s.contains("--partition"),
+            "no partition unless the profile names one"
+        );
         assert!(s.contains("MODE=workers\n"));
         assert!(s.contains("DRAIN_SECONDS=270\n"));
         // The quote in the path survives shell quoting.
         assert!(s.contains(r"OUT='/scratch/it'\''s here/results'"), "{s}");
         // Every #SBATCH line comes before the first command, or sbatch ignores it.
         let first_cmd = s.lines().position(|l| l.starts_with("set -euo")).unwrap();
-        let last_sb = s.lines().collect::<Vec<_>>().iter().rposition(|l| l.starts_with("#SBATCH")).unwrap();
+        let last_sb = s
+            .lines()
+            .collect::<Vec<_>>()
+            .iter()
+            .rposition(|l| l.starts_with("#SBATCH"))
+            .unwrap();
         assert!(last_sb < first_cmd);
         shellcheck(&s);
     }
@@ -641,11 +701,21 @@ mod tests {
         assert_eq!(a.nodes, 4);
         assert_eq!(a.mode, Mode::Mpi);
         assert_eq!(a.modules, vec!["gcc/12", "openmpi/4.1"]);
-        let s = render(&Job { dem_threads: Some(4), ..job() }, &a).unwrap();
+        let s = render(
+            &Job {
+                dem_threads: Some(4),
+                ..job()
+            },
+            &a,
+        )
+        .unwrap();
         assert!(s.contains("#SBATCH --partition=compute\n"));
         assert!(s.contains("#SBATCH --account=proj-12\n"));
         assert!(s.contains("#SBATCH --mail-type=END\n"));
-        assert!(s.contains("#SBATCH --cpus-per-task=4\n"), "DEM threads set cpus per task");
+        assert!(
+            s.contains("#SBATCH --cpus-per-task=4\n"),
+            "DEM threads set cpus per task"
+        );
         assert!(s.contains("module load gcc/12 openmpi/4.1\nexport OMP_NUM_THREADS=1\n"));
         assert!(s.contains("MODE=mpi\n"));
         assert!(s.contains("SRUN_MPI='pmix'\n"));
@@ -655,14 +725,35 @@ mod tests {
     #[test]
     fn bad_profiles_name_the_file_line_and_key() {
         let cases = [
-            ("nodes: 2\npartiton: x\n", "p.yaml:2: unknown profile key `partiton`"),
-            ("nodes: 0\n", "p.yaml:1: `nodes`: expected a positive integer"),
-            ("nodes: many\n", "p.yaml:1: `nodes`: expected a positive integer, found `many`"),
-            ("time: 1:2:3:4\n", "p.yaml: `time`: `1:2:3:4` is not a SLURM time"),
-            ("time: 00:04:00\n", "`signal_seconds` (300) must be shorter than the walltime"),
-            ("partition: \"a b\"\n", "p.yaml: `partition`: `a b` contains ` `"),
+            (
+                "nodes: 2\npartiton: x\n",
+                "p.yaml:2: unknown profile key `partiton`",
+            ),
+            (
+                "nodes: 0\n",
+                "p.yaml:1: `nodes`: expected a positive integer",
+            ),
+            (
+                "nodes: many\n",
+                "p.yaml:1: `nodes`: expected a positive integer, found `many`",
+            ),
+            (
+                "time: 1:2:3:4\n",
+                "p.yaml: `time`: `1:2:3:4` is not a SLURM time",
+            ),
+            (
+                "time: 00:04:00\n",
+                "`signal_seconds` (300) must be shorter than the walltime",
+            ),
+            (
+                "partition: \"a b\"\n",
+                "p.yaml: `partition`: `a b` contains ` `",
+            ),
             ("account: x;rm\n", "contains `;`"),
-            ("mode: threads\n", "p.yaml:1: `mode`: mode `threads` is neither"),
+            (
+                "mode: threads\n",
+                "p.yaml:1: `mode`: mode `threads` is neither",
+            ),
             ("port: 70000\n", "port 70000 is above 65535"),
             ("nodes: 1\nnodes: 2\n", "p.yaml:2: key `nodes` given twice"),
             ("dem:\n  threads: 2\n", "p.yaml:2: nested mappings"),
@@ -696,7 +787,8 @@ mod tests {
             let p = e.unwrap().path();
             let name = p.file_name().unwrap().to_string_lossy().to_string();
             if name.ends_with(".profile.yaml") || name.ends_with(".profile.toml") {
-                let prof = Profile::load(p.to_str().unwrap()).unwrap_or_else(|e| panic!("{name}: {e:#}"));
+                let prof =
+                    Profile::load(p.to_str().unwrap()).unwrap_or_else(|e| panic!("{name}: {e:#}"));
                 shellcheck(&render(&job(), &prof).unwrap());
                 n += 1;
             }

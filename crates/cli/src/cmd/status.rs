@@ -42,7 +42,8 @@ pub fn run(args: StatusArgs) -> anyhow::Result<ExitCode> {
             .status(pb::StatusRequest {
                 sweep_id: args.sweep.clone().unwrap_or_default(),
             })
-            .await?;
+            .await
+            .map_err(sweep_rpc::RpcError::from)?;
         anyhow::Ok(r.into_inner())
     })?;
     if args.json {

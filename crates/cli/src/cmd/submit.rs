@@ -81,7 +81,7 @@ pub fn run(args: SubmitArgs) -> anyhow::Result<ExitCode> {
         ),
     };
     let grid_yaml = grid.text.clone();
-    let base_dir = std::path::absolute(args.grid.parent().unwrap_or(std::path::Path::new(".")))
+    let base_dir = std::path::absolute(args.grid.parent().filter(|p| !p.as_os_str().is_empty()).unwrap_or(std::path::Path::new(".")))
         .context("resolving the grid's directory")?;
     let req = pb::SubmitSweepRequest {
         grid_yaml,
@@ -181,7 +181,7 @@ async fn remote(
     let mut client = sweep_rpc::client::connect(&opts)
         .await
         .with_context(|| format!("connecting to the coordinator at {}", opts.url))?;
-    let sub = client.submit_sweep(req.clone()).await?.into_inner();
+    let sub = client.submit_sweep(req.clone()).await.map_err(sweep_rpc::RpcError::from)?.into_inner();
     for w in &sub.warnings {
         eprintln!("warning: {w}");
     }
@@ -215,7 +215,7 @@ async fn remote(
                 None => {
                     // A restarted coordinator does not know the sweep: submit it again (the
                     // results on disk are reconciled, so nothing done is recomputed).
-                    let sub = client.submit_sweep(req.clone()).await?.into_inner();
+                    let sub = client.submit_sweep(req.clone()).await.map_err(sweep_rpc::RpcError::from)?.into_inner();
                     sweep_id = sub.sweep_id;
                 }
             },

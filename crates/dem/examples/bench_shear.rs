@@ -1,0 +1,49 @@
+//! The `sweep bench dem` cell without the CLI (same figures, same JSON keys), so the engine can
+//! be timed with `cargo run --release -p sweep-dem --example bench_shear -- THREADS STRAIN`.
+use std::time::Instant;
+use sweep_dem::shear::{compact, shear, FrictionModel, ShearConfig};
+
+fn main() {
+    let args: Vec<String> = std::env::args().collect();
+    let threads: usize = args.get(1).and_then(|s| s.parse().ok()).unwrap_or(1);
+    let strain: f64 = args.get(2).and_then(|s| s.parse().ok()).unwrap_or(0.5);
+    let cfg = ShearConfig {
+        friction: FrictionModel::Constant(0.5),
+        inertial_number: 0.1,
+        min_strain: 0.0,
+        window_strain: strain,
+        strain_budget: strain,
+        threads,
+        ..ShearConfig::default()
+    };
+    let t0 = Instant::now();
+    let packing = match compact(&cfg) {
+        Ok(p) => p,
+        Err(e) => {
+            eprintln!("compaction failed: {e}");
+            std::process::exit(1);
+        }
+    };
+    let tc = t0.elapsed().as_secs_f64();
+    let t1 = Instant::now();
+    let m = match shear(&cfg, &packing) {
+        Ok(m) => m,
+        Err(e) => {
+            eprintln!("shear failed: {e}");
+            std::process::exit(1);
+        }
+    };
+    let t = t1.elapsed().as_secs_f64();
+    println!(
+        "{{\"bench\":\"dem\",\"threads\":{threads},\"strain\":{},\"seconds\":{t},\"seconds_per_strain\":{},\"flowing_particle_steps_per_s\":{},\"n_flowing\":{},\"n_particles\":{},\"dt_s\":{},\"steps\":{},\"compaction_s\":{tc},\"mu\":{},\"phi\":{}}}",
+        m.strain,
+        t / m.strain,
+        m.flowing_particle_steps as f64 / t,
+        m.n_flowing,
+        m.n_particles,
+        m.dt,
+        m.steps,
+        m.mu,
+        m.phi
+    );
+}
