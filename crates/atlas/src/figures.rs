@@ -544,7 +544,21 @@ fn draw_legend<DB: DrawingBackend>(
     let row = px(25.0);
     let x0 = px(10.0);
     let x1 = px(46.0);
-    for s in data.iter().chain(refs.iter()) {
+    // At most LEGEND_MAX curves are named (evenly spaced, both ends kept); the colour order
+    // tells the rest.
+    let shown: Vec<&Series> = if data.len() > LEGEND_MAX {
+        let n = data.len() - 1;
+        let mut idx: Vec<usize> = (0..LEGEND_MAX)
+            .map(|k| (k * n + (LEGEND_MAX - 1) / 2) / (LEGEND_MAX - 1))
+            .collect();
+        idx.dedup();
+        idx.into_iter().map(|k| &data[k]).collect()
+    } else {
+        data.iter().collect()
+    };
+    let last_data = shown.last().copied();
+    let mut omitted = data.len() - shown.len();
+    for s in shown.into_iter().chain(refs.iter()) {
         let yc = y + px(8.0);
         let lw = px(2.4).max(1) as u32;
         if s.dashed {
@@ -570,7 +584,14 @@ fn draw_legend<DB: DrawingBackend>(
         area.draw_text(&s.label, &font, (x1 + px(10.0), y))
             .map_err(|e| e.to_string())?;
         y += row;
-        if std::ptr::eq(s, data.last().unwrap_or(s)) && !refs.is_empty() {
+        if last_data.is_some_and(|l| std::ptr::eq(s, l)) && omitted > 0 {
+            let note = format!("({omitted} more curves not named)");
+            area.draw_text(&note, &head, (x0, y))
+                .map_err(|e| e.to_string())?;
+            y += row;
+            omitted = 0;
+        }
+        if last_data.is_some_and(|l| std::ptr::eq(s, l)) && !refs.is_empty() {
             y += px(10.0);
         }
     }
@@ -618,6 +639,11 @@ fn draw_family<DB: DrawingBackend>(
     Ok(())
 }
 
+/// Curves named in a legend at most (more fit neither the legend nor the eye).
+pub const LEGEND_MAX: usize = 14;
+/// Families drawn at most; `index.html` says how many more there are.
+pub const MAX_FIGURES: usize = 150;
+
 /// Size of a figure in pixels (PNG) and user units (SVG).
 pub const FIGURE_SIZE: (u32, u32) = (1500, 580);
 
@@ -644,7 +670,7 @@ pub fn render_all(atlas: &Assembled, dir: &Path) -> Result<Vec<Figure>, AtlasErr
         }
     }
     let mut out = Vec::new();
-    for fam in &fams {
+    for fam in fams.iter().take(MAX_FIGURES) {
         let several = physics_per_model
             .get(fam.model.as_str())
             .map_or(0, |v| v.len())

@@ -96,6 +96,16 @@ pub fn index_html(
     if figures.is_empty() {
         let _ = writeln!(h, "<p>No family of curves (two or more values of one parameter with the other two fixed).</p>");
     }
+    let families = crate::figures::families(&atlas.curves).len();
+    if families > figures.len() {
+        let _ = writeln!(
+            h,
+            "<p>{} families in the atlas; the first {} are drawn (the limit is a constant of \
+             <code>sweep-atlas</code>; split the results directory to see the others).</p>",
+            families,
+            figures.len()
+        );
+    }
     for f in figures {
         let _ = writeln!(
             h,

@@ -1454,6 +1454,8 @@ impl Domain {
             if r2 >= rs * rs {
                 self.pair_touch[p] = false;
                 self.pair_xi[p] = [0.0; 3];
+                // Zero contribution: the gather adds every listed pair without a branch.
+                self.pair_out[p] = PairOut::default();
                 continue;
             }
             let r = r2.sqrt();
@@ -1576,9 +1578,6 @@ impl Domain {
             for k in self.adj_start[i]..self.adj_start[i + 1] {
                 let e = self.adj[k as usize];
                 let p = (e >> 1) as usize;
-                if !self.pair_touch[p] {
-                    continue;
-                }
                 let o = &self.pair_out[p];
                 if e & 1 == 0 {
                     f = [f[0] + o.f[0], f[1] + o.f[1], f[2] + o.f[2]];
@@ -1612,12 +1611,10 @@ impl Domain {
                             w[ax] += 0.5 * dt * t[ax] * ii;
                         }
                     }
-                    let ok = self.vel[i]
-                        .iter()
-                        .chain(&self.pos[i])
-                        .chain(&self.omg[i])
-                        .all(|x| x.is_finite());
-                    if !ok && self.err.is_none() {
+                    // NaN and ±inf propagate through the sum: one test for nine numbers.
+                    let (v, x, w) = (self.vel[i], self.pos[i], self.omg[i]);
+                    let s = v[0] + v[1] + v[2] + x[0] + x[1] + x[2] + w[0] + w[1] + w[2];
+                    if !s.is_finite() && self.err.is_none() {
                         self.err = Some(DemError::NonFinite {
                             particle: self.id[i],
                             step,

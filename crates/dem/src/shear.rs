@@ -415,7 +415,7 @@ pub fn compact(cfg: &ShearConfig) -> Result<Packing, DemError> {
     }
     let bottom_rough = b0..parts.len() as u32;
     // Flowing grains: N = 0.62 A h / ⟨V⟩ (about h thick once compacted), placed by RSA at
-    // φ ≈ 0.3 above the bottom rough layer.
+    // φ ≈ 0.33 above the bottom rough layer.
     let mean_s3 = if p > 0.0 {
         ((1.0 + p).powi(4) - (1.0 - p).powi(4)) / (8.0 * p)
     } else {
@@ -424,7 +424,7 @@ pub fn compact(cfg: &ShearConfig) -> Result<Packing, DemError> {
     let v_mean = std::f64::consts::PI / 6.0 * d * d * d * mean_s3;
     let n_flow = (0.62 * area * cfg.height_d * d / v_mean).round() as usize;
     let z_lo = 0.9 * d + 0.05 * d;
-    let h0 = n_flow as f64 * v_mean / (0.3 * area);
+    let h0 = n_flow as f64 * v_mean / (0.33 * area);
     let z_hi = z_lo + h0;
     let mut rsa = Rsa::new(lx, ly, 0.0, z_hi + 2.0 * d, 1.2 * d);
     for &(pos, r) in &bottom {
@@ -480,9 +480,9 @@ pub fn compact(cfg: &ShearConfig) -> Result<Packing, DemError> {
         threads: cfg.threads,
         gravity: [0.0; 3],
         max_overlap: 0.05,
-        // Drag time 20 d/√(P/ρ_g) (~30 ms): much longer than a collision, short enough to
-        // bring rattlers to rest.
-        drag: v_p / (20.0 * d),
+        // Drag time 2 d/√(P/ρ_g) (~3 ms): ~25 collision times, so the compaction stays
+        // quasi-static, short enough to bring rattlers to rest quickly.
+        drag: v_p / (2.0 * d),
     };
     let rigid = RigidBody {
         mass: wall_mass,
@@ -494,7 +494,7 @@ pub fn compact(cfg: &ShearConfig) -> Result<Packing, DemError> {
     let mut eng = Engine::new(ecfg, ConstantFriction(COMPACTION_MU_P), parts, Some(rigid))?;
     // Convergence: checked every 1000 steps after the wall has travelled to the packing.
     let m_mean = sphere_mass(0.5 * d, rho) * mean_s3;
-    let ke_tol = 1e-5 * 0.5 * m_mean * v_p * v_p * n_flow as f64;
+    let ke_tol = 1e-4 * 0.5 * m_mean * v_p * v_p * n_flow as f64;
     let max_steps = (400.0 * d / v_p / dt) as u64 + 100_000;
     let mut settled_checks = 0;
     loop {

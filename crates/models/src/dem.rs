@@ -129,3 +129,52 @@ impl DemModel {
         }
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use std::path::Path;
+
+    fn model(dem: &str) -> (Grid, DemModel) {
+        let g = Grid::parse(
+            &format!("name: d\nmodels: [dem]\ngrid:\n  P_over_Pstar: [1e-5, 1e-4]\n  b_tilde: [3.5]\n  delta_L: [0.9]\n  I: [0.01, 0.1]\ndem: {{{dem}}}\n"),
+            "d.yaml",
+            Path::new("."),
+        )
+        .unwrap();
+        let m = DemModel::new(&g).unwrap();
+        (g, m)
+    }
+
+    #[test]
+    fn points_sharing_pressure_and_seed_share_a_packing_key() {
+        let (g, m) = model("seed: 3");
+        let keys: Vec<_> = g.iter().map(|p| packing_key(&m.config(&p).unwrap())).collect();
+        assert_eq!(keys.len(), 4);
+        assert!(keys.iter().all(|k| *k == keys[0]), "I and P/P* do not enter the packing");
+        let (g2, m2) = model("seed: 4");
+        let p = g2.point(0).unwrap();
+        assert_ne!(packing_key(&m2.config(&p).unwrap()), keys[0]);
+        let (g3, m3) = model("seed: 3, pressure_Pa: 2000");
+        assert_ne!(packing_key(&m3.config(&g3.point(0).unwrap()).unwrap()), keys[0]);
+        let (g4, m4) = model("seed: 3, friction: {constant: 0.5}");
+        assert_eq!(packing_key(&m4.config(&g4.point(0).unwrap()).unwrap()), keys[0], "friction does not enter");
+    }
+
+    #[test]
+    fn config_maps_the_grid_settings() {
+        let (g, m) = model("friction: coated, cohesion: 1e-6, threads: 2");
+        let p = g.point(3).unwrap();
+        let c = m.config(&p).unwrap();
+        assert_eq!(c.inertial_number, 0.1);
+        assert_eq!(c.threads, 2);
+        assert_eq!(c.cohesion.map(|x| x.pull_off_n), Some(1e-6));
+        match c.friction {
+            FrictionModel::Coated { law, p_over_pstar, b_tilde } => {
+                assert_eq!((law.mu_dry, law.mu_lub_inf, law.delta_l), (0.5, 0.05, 0.9));
+                assert_eq!((p_over_pstar, b_tilde), (1e-4, 3.5));
+            }
+            other => panic!("{other:?}"),
+        }
+    }
+}

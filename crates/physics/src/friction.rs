@@ -138,17 +138,18 @@ impl FrictionLaw {
     }
 
     /// eq. (4): μ_lub(b̃) = (μ_dry − μ_lub∞) e^{−b̃} + μ_lub∞, the high-𝓛 plateau. μ_lub(0) = μ_dry.
+    /// Negative or NaN b̃ is treated as 0 (never NaN, never above μ_dry).
     #[inline]
     pub fn mu_lub(&self, b_tilde: f64) -> f64 {
-        (self.mu_dry - self.mu_lub_inf) * (-b_tilde).exp() + self.mu_lub_inf
+        (self.mu_dry - self.mu_lub_inf) * (-b_tilde).exp().min(1.0) + self.mu_lub_inf
     }
 
     /// eq. (7): 𝓛*/𝓛*∞ = exp{ΔL artanh[(μ_lub∞ − μ_lub(b̃))/(μ_dry − μ_lub∞)]}
     /// = exp{−ΔL artanh(e^{−b̃})}. It tends to 0 as b̃ → 0 (where the law is constant anyway) and
-    /// to 1 as b̃ → ∞.
+    /// to 1 as b̃ → ∞. Negative or NaN b̃ is treated as 0.
     #[inline]
     pub fn l_star_ratio(&self, b_tilde: f64) -> f64 {
-        let r = (-b_tilde).exp();
+        let r = (-b_tilde).exp().min(1.0);
         (-self.delta_l * r.atanh()).exp()
     }
 

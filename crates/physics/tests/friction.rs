@@ -182,6 +182,10 @@ fn friction_law_validation_names_parameters() {
     let msg = FrictionLaw::new(0.5, 0.7, 0.9).unwrap_err().to_string();
     assert!(msg.contains("mu_lub_inf") && msg.contains("0.7"), "{msg}");
     // The hot path never returns NaN, even for garbage.
+    for b in [f64::NAN, -3.0] {
+        assert_eq!(l.mu_lub(b), 0.5);
+        assert_eq!(l.l_star_ratio(b), 0.0);
+    }
     for (x, b) in [
         (f64::NAN, 1.0),
         (-3.0, 1.0),
@@ -225,8 +229,8 @@ proptest! {
 #[test]
 fn eq8_is_not_monotone_in_b_tilde_below_the_transition() {
     // A property of eq. (8) itself, documented in docs/physics.md: at fixed 𝓛/𝓛*∞ < 1 and thick
-    // coatings, d μ_p/d r = Δ s (s − 1)/(s + 1)² < 0 at r = e^{−b̃} → 0, so μ_p rises (very
-    // slightly) with b̃. The plateau μ_lub(b̃) and the high-𝓛 side do decrease with b̃.
+    // coatings, dμ_p/dr = Δ s (s − 1)/(s + 1)² < 0 at r = e^{−b̃} → 0, so μ_p rises with b̃ past a
+    // minimum. The plateau μ_lub(b̃) and the high-𝓛 side do decrease with b̃.
     let l = law();
     let (x, b): (f64, f64) = (10f64.powf(-1.44), 11.0);
     let rise = l.mu_p(x, b + 0.7) - l.mu_p(x, b);
@@ -240,4 +244,7 @@ fn eq8_is_not_monotone_in_b_tilde_below_the_transition() {
     );
     assert!(l.mu_p(10.0, 3.0) < l.mu_p(10.0, 2.0));
     assert!(l.mu_p(0.5, 1.0) < l.mu_p(0.5, 0.5));
+    // At 𝓛/𝓛*∞ = 0.5 the minimum over b̃ is near b̃ = 1 and the rise to b̃ → ∞ is 0.0107.
+    let rise = l.mu_p(0.5, 40.0) - l.mu_p(0.5, 1.0);
+    assert!((0.0100..0.0115).contains(&rise), "{rise}");
 }

@@ -163,6 +163,7 @@ fn fig5_smaller_delta_l_is_more_non_monotonic() {
             )
         })
         .collect();
+    eprintln!("largest drop of mu(I) for dL = 0.3, 0.9, 2: {drops:?}");
     assert!(
         drops[0] > drops[1] + 0.01 && drops[1] > drops[2] + 0.03,
         "{drops:?}"
@@ -297,9 +298,6 @@ fn extended_integral_matches_reference_within_its_stated_bound() {
                     let got = e.mu_p_bar(i, ln_p.exp(), b).unwrap();
                     let want = reference(&law, &dist, ln_lam, b);
                     let err = (got.mu_p_bar - want).abs();
-                    if err > worst {
-                        eprintln!("new worst {err:e}: beta {beta} dl {dl} lnλ {ln_lam} b {b} bound {:e} n {}", got.error_bound, got.evaluations);
-                    }
                     worst = worst.max(err);
                     assert!(got.error_bound <= 3.1e-11, "bound {}", got.error_bound);
                     assert!(err <= got.error_bound, "beta {beta} dl {dl} lnλ {ln_lam} b {b}: {} vs {want}, err {err:e} > bound {:e}", got.mu_p_bar, got.error_bound);

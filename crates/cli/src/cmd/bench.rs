@@ -64,9 +64,11 @@ fn run_dem(a: DemBenchArgs) -> anyhow::Result<ExitCode> {
     let t0 = Instant::now();
     let packing = compact(&cfg).context("compacting the benchmark cell")?;
     let t_compact = t0.elapsed().as_secs_f64();
+    let c1 = cpu_seconds();
     let t1 = Instant::now();
     let m = shear(&cfg, &packing).context("shearing the benchmark cell")?;
     let t = t1.elapsed().as_secs_f64();
+    let cpu = cpu_seconds() - c1;
     let line = serde_json::json!({
         "bench": "dem",
         "threads": a.threads,
@@ -78,6 +80,8 @@ fn run_dem(a: DemBenchArgs) -> anyhow::Result<ExitCode> {
         "n_particles": m.n_particles,
         "dt_s": m.dt,
         "steps": m.steps,
+        "cpu_seconds": cpu,
+        "cpu_seconds_per_strain": cpu / m.strain,
         "compaction_s": t_compact,
         "compaction_steps": packing.steps,
         "mu": m.mu,
@@ -86,4 +90,17 @@ fn run_dem(a: DemBenchArgs) -> anyhow::Result<ExitCode> {
     });
     println!("{line}");
     Ok(ExitCode::SUCCESS)
+}
+
+/// User + system CPU time of this process (s): on a shared machine the wall time depends on
+/// the load, the CPU time much less.
+fn cpu_seconds() -> f64 {
+    // SAFETY: getrusage only writes the struct it is given.
+    let mut ru: libc::rusage = unsafe { std::mem::zeroed() };
+    let rc = unsafe { libc::getrusage(libc::RUSAGE_SELF, &mut ru) };
+    if rc != 0 {
+        return f64::NAN;
+    }
+    let tv = |t: libc::timeval| t.tv_sec as f64 + t.tv_usec as f64 * 1e-6;
+    tv(ru.ru_utime) + tv(ru.ru_stime)
 }

@@ -81,12 +81,13 @@ pub fn i_values(i_min: f64, i_max: f64, n: usize) -> anyhow::Result<Vec<f64>> {
     if n == 1 {
         return Ok(vec![i_min]);
     }
-    let (a, b) = (i_min.ln(), i_max.ln());
+    // Decades in base 10 so that round values (0.01, 0.1) come out exact.
+    let (a, b) = (i_min.log10(), i_max.log10());
     Ok((0..n)
         .map(|k| match k {
             0 => i_min,
             k if k == n - 1 => i_max,
-            k => (a + (b - a) * k as f64 / (n - 1) as f64).exp(),
+            k => 10f64.powf(a + (b - a) * k as f64 / (n - 1) as f64),
         })
         .collect())
 }
