@@ -222,6 +222,11 @@ fn every_point_exactly_once_through_kills_freezes_and_a_coordinator_restart() {
         on_disk < total,
         "points must remain after the restart ({on_disk} on disk)"
     );
+    eprintln!(
+        "before the coordinator restart: {} of {total} done, {} leases lost, {on_disk} rows on disk",
+        sweep_field(&before_restart, "done"),
+        sweep_field(&before_restart, "lost_leases")
+    );
     let mut coord = coordinator(port, &grid_path, &out, &dir.path().join("coordinator2.log"));
     let status2 = coord.wait_timeout(Duration::from_secs(45));
     let status2 = status2.unwrap_or_else(|| {

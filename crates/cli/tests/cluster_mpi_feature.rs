@@ -9,10 +9,16 @@ const SWEEP: &str = env!("CARGO_BIN_EXE_sweep");
 #[cfg(not(feature = "mpi"))]
 #[test]
 fn without_the_feature_sweep_mpi_says_how_to_rebuild() {
-    let out = Command::new(SWEEP).args(["mpi", "sweeps/quickstart.yaml"]).output().unwrap();
+    let out = Command::new(SWEEP)
+        .args(["mpi", "sweeps/quickstart.yaml"])
+        .output()
+        .unwrap();
     assert!(!out.status.success());
     let err = String::from_utf8_lossy(&out.stderr);
-    assert!(err.contains("built without MPI: rebuild with --features mpi"), "{err}");
+    assert!(
+        err.contains("built without MPI: rebuild with --features mpi"),
+        "{err}"
+    );
 }
 
 #[test]
@@ -20,5 +26,8 @@ fn sweep_mpi_requires_a_grid_argument() {
     let out = Command::new(SWEEP).arg("mpi").output().unwrap();
     assert!(!out.status.success());
     let err = String::from_utf8_lossy(&out.stderr);
-    assert!(err.contains("<GRID>"), "clap names the missing argument: {err}");
+    assert!(
+        err.contains("<GRID>"),
+        "clap names the missing argument: {err}"
+    );
 }

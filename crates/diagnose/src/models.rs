@@ -135,10 +135,10 @@ impl Mechanism {
             },
             Mechanism::CoatingHeterogeneity => MechInfo {
                 name: "coating_heterogeneity",
-                spec: spec("sigma_b_squared", 4.0, 0.2),
+                spec: spec("sigma_b_squared", 6.25, 0.2),
                 reported: "sigma_b",
                 unit: "ln units",
-                plausible: (0.0, 1.5),
+                plausible: (0.0, 2.0),
                 physics: "coating thickness varies over grains, lognormal with mean b and log-width sigma_b; mu_p averaged over grains (each grain's b sets both L and mu_lub)",
                 reveal: "coated samples in the fully lubricated regime (low P, high I) at several b, where the plateau mu_lub(b) is raised by thin-coated grains",
             },

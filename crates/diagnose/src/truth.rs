@@ -361,8 +361,8 @@ impl TriboHidden {
     }
     pub fn documented_strength(name: &str) -> Option<f64> {
         Some(match name {
-            "stribeck_rise" => 0.004,
-            "load_dependence" => 0.08,
+            "stribeck_rise" => 0.008,
+            "load_dependence" => 0.03,
             _ => return None,
         })
     }

@@ -397,11 +397,8 @@ impl Coordinator {
             if !s.has_work() {
                 continue;
             }
-            let mut cap = r.max_points.clamp(1, cfg.max_lease_points) as u64;
-            if s.has_dem {
-                cap = cap.min(r.slots.max(1) as u64);
-            }
-            let ranges = s.take(cap);
+            let cap = r.max_points.clamp(1, cfg.max_lease_points) as u64;
+            let ranges = s.take(cap, r.slots.max(1) as u64);
             if ranges.is_empty() {
                 continue;
             }

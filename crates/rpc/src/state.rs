@@ -163,20 +163,37 @@ impl SweepState {
         !self.pending.is_empty() || self.cursor < self.total
     }
 
-    /// Takes up to `max` leasable points as coalesced ranges.
-    pub(crate) fn take(&mut self, max: u64) -> Vec<(u64, u64)> {
+    /// Whether point `i` is a DEM point (models are the outermost axis).
+    fn is_dem(&self, i: u64) -> bool {
+        self.has_dem && {
+            let per_model = self.grid.points_per_model().max(1);
+            self.grid.models.get((i / per_model) as usize) == Some(&Model::Dem)
+        }
+    }
+
+    /// Takes up to `max` leasable points, at most `dem_max` of them DEM points, as coalesced
+    /// ranges (DEM points take seconds to hours each, so they are leased one per slot).
+    pub(crate) fn take(&mut self, max: u64, dem_max: u64) -> Vec<(u64, u64)> {
         let mut out: Vec<(u64, u64)> = Vec::new();
-        let mut n = 0u64;
+        let (mut n, mut dem) = (0u64, 0u64);
         let push = |out: &mut Vec<(u64, u64)>, i: u64| match out.last_mut() {
             Some((s, c)) if *s + *c == i => *c += 1,
             _ => out.push((i, 1)),
         };
-        while n < max {
+        let mut full = false;
+        while n < max && !full {
             let Some((s, c)) = self.pending.pop_front() else { break };
             let mut k = 0;
             while k < c && n < max {
                 let i = s + k;
                 if self.available(i) {
+                    if self.is_dem(i) {
+                        if dem >= dem_max {
+                            full = true;
+                            break;
+                        }
+                        dem += 1;
+                    }
                     push(&mut out, i);
                     n += 1;
                 }
@@ -186,13 +203,19 @@ impl SweepState {
                 self.pending.push_front((s + k, c - k));
             }
         }
-        while n < max && self.cursor < self.total {
+        while n < max && !full && self.cursor < self.total {
             let i = self.cursor;
-            self.cursor += 1;
             if self.available(i) {
+                if self.is_dem(i) {
+                    if dem >= dem_max {
+                        break;
+                    }
+                    dem += 1;
+                }
                 push(&mut out, i);
                 n += 1;
             }
+            self.cursor += 1;
         }
         out
     }
@@ -496,4 +519,131 @@ pub(crate) fn encode_results(rows: &[(u64, PointResult)]) -> pb::ResultBatch {
         }
     }
     b
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn sweep(models: &str, max_attempts: u32) -> SweepState {
+        let g = Grid::parse(
+            &format!("name: s\nmodels: [{models}]\ngrid:\n  P_over_Pstar: [1e-5]\n  b_tilde: [1]\n  delta_L: [0.9]\n  I: [0.01, 0.02, 0.03, 0.04, 0.05]\n"),
+            "s.yaml",
+            std::path::Path::new("."),
+        )
+        .unwrap();
+        let total = g.len();
+        let meta = PartMeta {
+            grid_name: "s".into(),
+            grid_yaml: String::new(),
+            code_version: String::new(),
+        };
+        SweepState::new("id".into(), Arc::new(g), None, "out".into(), meta, max_attempts, Bits::new(total), 0)
+    }
+
+    fn ok() -> PointResult {
+        PointResult {
+            status: Status::Ok,
+            mu: Some(0.3),
+            phi: Some(0.6),
+            mu_p_eff: Some(0.4),
+            error: None,
+            wall_time_s: 0.0,
+            dem: None,
+        }
+    }
+
+    #[test]
+    fn take_skips_done_points_and_coalesces() {
+        let mut s = sweep("meanfield", 3);
+        s.done.set(2);
+        assert_eq!(s.take(3, 1), vec![(0, 2), (3, 1)]);
+        assert_eq!(s.take(10, 1), vec![(4, 1)]);
+        assert!(s.take(10, 1).is_empty());
+        s.requeue(&[(0, 2)]);
+        assert_eq!(s.take(1, 1), vec![(0, 1)]);
+        assert_eq!(s.take(5, 1), vec![(1, 1)]);
+    }
+
+    #[test]
+    fn first_result_wins_and_counts_are_exact() {
+        let mut s = sweep("meanfield", 3);
+        let now = Instant::now();
+        assert!(s.accept(1, ok(), now));
+        assert!(!s.accept(1, ok(), now), "duplicate dropped");
+        assert!(!s.accept(99, ok(), now), "out of range dropped");
+        assert_eq!((s.done_count, s.buffer.len()), (1, 1));
+        assert!(!s.finished());
+        for i in [0, 2, 3, 4] {
+            assert!(s.accept(i, PointResult::failed("refused", 0.0), now));
+        }
+        assert_eq!((s.done_count, s.failed_rows), (5, 4));
+        assert!(!s.finished(), "buffered rows are not written yet");
+        s.buffer.clear();
+        assert!(s.finished());
+    }
+
+    #[test]
+    fn retry_budget_counts_point_failures_only() {
+        let mut s = sweep("meanfield", 2);
+        let _ = s.take(5, 1);
+        assert!(s.fail_point(3, "panic"), "first failure re-queued");
+        assert_eq!(s.take(5, 1), vec![(3, 1)]);
+        assert!(!s.fail_point(3, "panic"), "second failure exhausts a budget of 2");
+        assert_eq!((s.exhausted_count, s.failures.len()), (1, 1));
+        assert!(s.take(5, 1).is_empty(), "exhausted points are not leased again");
+        // A late success still counts as the result.
+        assert!(s.accept(3, ok(), Instant::now()));
+        assert_eq!(s.exhausted_count, 0);
+        assert!(s.failures.is_empty());
+    }
+
+    #[test]
+    fn dem_points_are_leased_one_per_slot() {
+        let mut s = sweep("meanfield, dem", 3);
+        // 5 mean-field points then 5 DEM points.
+        assert_eq!(s.take(100, 2), vec![(0, 7)]);
+        assert_eq!(s.take(100, 2), vec![(7, 2)]);
+        assert_eq!(s.take(100, 2), vec![(9, 1)]);
+    }
+
+    #[test]
+    fn expired_leases_return_their_points_without_cost() {
+        let mut st = State::new();
+        st.sweeps.push(sweep("meanfield", 1));
+        let r = st.sweeps[0].take(5, 1);
+        let now = Instant::now();
+        st.leases.insert(
+            "L1".into(),
+            LeaseState { worker: "w".into(), sweep: 0, ranges: r, outstanding: 5, deadline: now },
+        );
+        assert_eq!(st.expire(now + Duration::from_millis(1)), 1);
+        assert!(st.leases.is_empty());
+        let s = &mut st.sweeps[0];
+        assert_eq!((s.lost_leases, s.exhausted_count), (1, 0));
+        assert!(s.attempts.is_empty(), "worker lost is not point failed");
+        assert_eq!(s.take(10, 1), vec![(0, 5)]);
+    }
+
+    #[test]
+    fn results_round_trip_column_wise() {
+        let mut dem = ok();
+        dem.status = Status::NotSteady;
+        dem.error = Some("not steady".into());
+        dem.dem = Some(DemExtra {
+            mu_stderr: 0.01,
+            phi_stderr: 0.02,
+            i_measured: 0.1,
+            strain: 5.0,
+            steps: 7,
+            n_particles: 9,
+            steady: false,
+            pressure_pa: 1e3,
+            diameter_m: 1e-3,
+            contact_fit: Some((0.5, 2.6, 0.01)),
+        });
+        let rows = vec![(4, ok()), (5, PointResult::failed("x", 0.5)), (6, dem)];
+        let back = decode_results(&encode_results(&rows)).unwrap();
+        assert_eq!(back, rows);
+    }
 }
