@@ -13,7 +13,8 @@
 #   4. a rank that panics on a point (SWEEP_MPI_FAIL_AT_POINT) aborts the whole job within a
 #      timeout, with a message naming the rank and the point; the part files already written
 #      stay readable and a rerun completes the grid;
-#   5. a small DEM grid runs under `mpirun -n 2` when this build has the DEM model.
+#   5. a small DEM grid runs under `mpirun -n 2` when this build has the DEM model;
+#   6. SIGUSR1 drains a running job (exit 75, published results kept) and a rerun resumes.
 # Prints "N passed, M failed" and exits non-zero on any failure.
 set -euo pipefail
 
@@ -39,7 +40,7 @@ FAIL=0
 ok() { echo "ok   $1"; PASS=$((PASS + 1)); }
 bad() { echo "FAIL $1"; FAIL=$((FAIL + 1)); }
 mpi() { local n=$1; shift; timeout "$TIMEOUT" mpirun --oversubscribe -n "$n" "$SWEEP" mpi "$@"; }
-nparts() { find "$1" -maxdepth 1 -name '*.parquet' | wc -l; }
+nparts() { { find "$1" -maxdepth 1 -name '*.parquet' 2>/dev/null || true; } | wc -l; }
 
 cat >"$WORK/grid.yaml" <<'YAML'
 name: mpi-vs-grpc
@@ -131,15 +132,88 @@ grid:
   b_tilde: [5.0]
   delta_L: [0.9]
   I: [0.1, 0.3]
-dem: {cell_x_d: 6, cell_y_d: 6, height_d: 4, min_strain: 0.2, strain_budget: 0.5, friction: {constant: 0.5}}
+dem: {cell_x_d: 4, cell_y_d: 4, height_d: 2, min_strain: 0.0, window_strain: 0.1, strain_budget: 0.1, friction: {constant: 0.5}}
 YAML
 if mpi 2 "$WORK/dem.yaml" --out "$WORK/dem" 2>"$WORK/dem.err"; then
     grep -q "2 points, 0 already done, 2 computed on 2 rank" "$WORK/dem.err" \
         && ok "DEM grid: 2 points under mpirun -n 2" || bad "DEM summary: $(tail -n 2 "$WORK/dem.err")"
+    statuses=$("$COMPARE" --statuses "$WORK/dem")
+    # Each DEM row carries its measurement (steps is DEM-only) and none failed.
+    [[ "$statuses" != *failed=* && "$statuses" == *"steps=2"* ]] \
+        && ok "DEM rows measured, not failed ($statuses)" || bad "DEM rows: $statuses"
 elif grep -q "unavailable" "$WORK/dem.err"; then
     echo "skip DEM grid: this build has no DEM model ($(grep -m1 unavailable "$WORK/dem.err"))"
 else
     bad "DEM grid under MPI: $(tail -n 5 "$WORK/dem.err")"
+fi
+
+echo "== 6. SIGUSR1 drains: rank 0 publishes what is out and exits 75; a rerun resumes"
+sed 's/^name: .*/name: mpi-drain/; s/^  I: .*/  I: {logspace: [-4, 0, 200]}/; s/^  P_over_Pstar: .*/  P_over_Pstar: {logspace: [-7, -3, 40]}/' \
+    "$WORK/grid.yaml" >"$WORK/drain.yaml"
+DRAIN_TOTAL=64000
+mpirun --oversubscribe -n 3 "$SWEEP" mpi "$WORK/drain.yaml" --out "$WORK/drain" --batch 500 --flush-rows 2000 \
+    2>"$WORK/drain.err" &
+MPIRUN_PID=$!
+for _ in $(seq 1 300); do
+    if (( $(nparts "$WORK/drain") > 0 )) || ! kill -0 "$MPIRUN_PID" 2>/dev/null; then break; fi
+    sleep 0.1
+done
+# mpirun forwards SIGUSR1 to every rank (under SLURM, the pilot forwards SIGTERM through srun).
+kill -USR1 "$MPIRUN_PID" 2>/dev/null || true
+for _ in $(seq 1 "$TIMEOUT"); do kill -0 "$MPIRUN_PID" 2>/dev/null || break; sleep 1; done
+kill -KILL "$MPIRUN_PID" 2>/dev/null || true
+set +e
+wait "$MPIRUN_PID"
+code=$?
+set -e
+left=$(grep -Eo "stopped early \(drain signal\): [0-9]+ points left" "$WORK/drain.err" | grep -Eo "[0-9]+ points" | grep -Eo "[0-9]+" || true)
+if [[ $code -eq 75 && -n "$left" ]] && (( left > 0 && left < DRAIN_TOTAL )); then
+    ok "drained with exit 75, $left of $DRAIN_TOTAL points left"
+else
+    bad "drain: exit $code, $(tail -n 3 "$WORK/drain.err")"
+fi
+if mpi 3 "$WORK/drain.yaml" --out "$WORK/drain" 2>"$WORK/drain2.err" \
+    && grep -q "$DRAIN_TOTAL points, $((DRAIN_TOTAL - left)) already done, $left computed" "$WORK/drain2.err"; then
+    ok "the rerun computes exactly the $left points left"
+else
+    bad "rerun after drain: $(tail -n 3 "$WORK/drain2.err")"
+fi
+
+echo "== 7. the SLURM pilot in mpi mode (stand-ins for srun and scontrol)"
+mkdir -p "$WORK/bin"
+cat >"$WORK/bin/srun" <<'SH'
+#!/usr/bin/env bash
+# Stand-in for `srun --mpi=pmix CMD`: mpirun with 2 ranks; srun's SIGTERM forwarding becomes
+# SIGUSR1, which mpirun forwards to the ranks.
+while [[ "${1:-}" == --* ]]; do shift; done
+mpirun --oversubscribe -n 2 "$@" &
+pid=$!
+trap 'kill -USR1 "$pid" 2>/dev/null' TERM INT USR1
+while kill -0 "$pid" 2>/dev/null; do wait "$pid" || true; done
+wait "$pid"
+SH
+cat >"$WORK/bin/scontrol" <<'SH'
+#!/usr/bin/env bash
+case "$1 ${2:-}" in
+    "show hostnames") echo localhost ;;
+    requeue*) echo "$2" >>"$FAKE_SLURM_DIR/requeued" ;;
+    *) exit 1 ;;
+esac
+SH
+chmod +x "$WORK/bin/srun" "$WORK/bin/scontrol"
+printf 'nodes: 1\nntasks_per_node: 2\ntime: "00:10:00"\nsignal_seconds: 60\nmode: mpi\nbinary: %s\n' "$SWEEP" \
+    >"$WORK/mpi.profile.yaml"
+if "$SWEEP" submit "$WORK/grid.yaml" --slurm "$WORK/mpi.profile.yaml" --dry-run --out "$WORK/pilot" >"$WORK/pilot.sbatch"; then
+    if (cd "$WORK" && PATH="$WORK/bin:$PATH" SLURM_JOB_ID=77 SLURM_JOB_NODELIST=localhost SLURM_JOB_NUM_NODES=1 \
+        FAKE_SLURM_DIR="$WORK" timeout "$TIMEOUT" bash "$WORK/pilot.sbatch" >"$WORK/pilot.out" 2>&1); then
+        ok "the rendered mpi-mode pilot runs to completion"
+    else
+        bad "mpi-mode pilot: $(tail -n 5 "$WORK/pilot.out")"
+    fi
+    "$COMPARE" "$WORK/pilot" "$WORK/grpc" >/dev/null && [[ ! -e "$WORK/requeued" ]] \
+        && ok "mpi-mode pilot results identical to gRPC, no requeue" || bad "mpi-mode pilot results differ"
+else
+    bad "rendering the mpi-mode pilot"
 fi
 
 echo "mpi: $PASS passed, $FAIL failed"

@@ -69,6 +69,8 @@ pub struct BuildReport {
     pub figures: Vec<String>,
     /// Why the previous atlas was not reused, when it was not (absent, changed, other version).
     pub full_rebuild_reason: Option<String>,
+    /// Wall time of each phase, seconds: read, assemble, encode, figures, publish.
+    pub phase_seconds: Vec<(&'static str, f64)>,
 }
 
 /// One input file in the manifest.
@@ -122,6 +124,12 @@ pub fn build(opts: &AtlasOptions) -> Result<BuildReport, AtlasError> {
             });
         }
     }
+    let mut clock = std::time::Instant::now();
+    let mut phases: Vec<(&'static str, f64)> = Vec::new();
+    let mut lap = |name: &'static str, phases: &mut Vec<(&'static str, f64)>| {
+        phases.push((name, clock.elapsed().as_secs_f64()));
+        clock = std::time::Instant::now();
+    };
     let parts = discover(&results_dir, Some(&out_dir))?;
     if parts.is_empty() {
         return Err(AtlasError::NoPartFiles { dir: results_dir });
@@ -178,7 +186,9 @@ pub fn build(opts: &AtlasOptions) -> Result<BuildReport, AtlasError> {
     let rows = concat_batches(&rows_schema(), &batches)
         .map_err(|e| AtlasError::arrow("concatenate rows", e))?;
     let rows_in = rows.num_rows();
+    lap("read", &mut phases);
     let assembled = assemble(&rows)?;
+    lap("assemble", &mut phases);
     for e in &mut entries {
         e.kept = assembled.kept_per_file.get(&e.path).copied().unwrap_or(0);
     }
@@ -196,6 +206,7 @@ pub fn build(opts: &AtlasOptions) -> Result<BuildReport, AtlasError> {
     let mut manifest_text =
         serde_json::to_string_pretty(&manifest).map_err(|e| AtlasError::arrow("manifest", e))?;
     manifest_text.push('\n');
+    lap("encode", &mut phases);
 
     let staging = Staging::new(&out_dir)?;
     let mut order: Vec<String> = Vec::new();
@@ -214,11 +225,13 @@ pub fn build(opts: &AtlasOptions) -> Result<BuildReport, AtlasError> {
         order.push("index.html".into());
         figures = order.clone();
     }
+    lap("figures", &mut phases);
     staging.write(ATLAS_FILE, &atlas_bytes)?;
     staging.write(MANIFEST_FILE, manifest_text.as_bytes())?;
     order.push(ATLAS_FILE.into());
     order.push(MANIFEST_FILE.into());
     staging.commit(&order, opts.figures)?;
+    lap("publish", &mut phases);
 
     Ok(BuildReport {
         atlas_path: out_dir.join(ATLAS_FILE),
@@ -232,6 +245,7 @@ pub fn build(opts: &AtlasOptions) -> Result<BuildReport, AtlasError> {
         curves: assembled.curves.len(),
         figures,
         full_rebuild_reason,
+        phase_seconds: phases,
     })
 }
 

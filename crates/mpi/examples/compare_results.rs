@@ -3,6 +3,7 @@
 //! ```text
 //! cargo run -p sweep-mpi --example compare_results -- DIR_A DIR_B
 //! cargo run -p sweep-mpi --example compare_results -- --id-of INDEX GRID.yaml
+//! cargo run -p sweep-mpi --example compare_results -- --statuses DIR
 //! ```
 //!
 //! Exit 0 when both hold the same point ids, each exactly once, with bit-identical
@@ -81,8 +82,27 @@ fn main() -> ExitCode {
             }
         };
     }
+    if args.len() == 2 && args[0] == "--statuses" {
+        return match load(Path::new(&args[1])) {
+            Ok(m) => {
+                let mut counts = BTreeMap::new();
+                let mut with_steps = 0;
+                for r in m.values() {
+                    *counts.entry(r.status.clone()).or_insert(0u64) += 1;
+                    with_steps += u64::from(r.steps.is_some());
+                }
+                let s: Vec<String> = counts.iter().map(|(k, v)| format!("{k}={v}")).collect();
+                println!("{} steps={with_steps}", s.join(" "));
+                ExitCode::SUCCESS
+            }
+            Err(e) => {
+                eprintln!("compare_results: {e}");
+                ExitCode::FAILURE
+            }
+        };
+    }
     if args.len() != 2 {
-        eprintln!("usage: compare_results DIR_A DIR_B | --id-of INDEX GRID.yaml");
+        eprintln!("usage: compare_results DIR_A DIR_B | --id-of INDEX GRID.yaml | --statuses DIR");
         return ExitCode::from(2);
     }
     let (a, b) = match (load(Path::new(&args[0])), load(Path::new(&args[1]))) {

@@ -35,7 +35,8 @@ fn schema_has_the_contract_columns_in_order() {
     let names: Vec<String> = schema().fields().iter().map(|f| f.name().clone()).collect();
     let want = "point_id sweep model P_over_Pstar b_tilde delta_L I mu_dry mu_lub_inf mu phi mu_p_eff status error wall_time_s mu_stderr phi_stderr I_measured strain steps n_particles steady pressure_Pa diameter_m contact_alpha contact_beta contact_peak";
     assert_eq!(names.join(" "), want);
-    let nullable: Vec<&str> = schema().fields().iter().filter(|f| !f.is_nullable()).map(|f| f.name().as_str()).collect();
+    let sc = schema();
+    let nullable: Vec<&str> = sc.fields().iter().filter(|f| !f.is_nullable()).map(|f| f.name().as_str()).collect();
     assert_eq!(nullable.join(" "), "point_id sweep model P_over_Pstar b_tilde delta_L I mu_dry mu_lub_inf status wall_time_s");
 }
 

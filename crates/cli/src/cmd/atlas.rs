@@ -41,6 +41,12 @@ pub fn run(args: AtlasArgs) -> anyhow::Result<ExitCode> {
         rep.files_reused,
         rep.duplicates
     );
+    let phases: Vec<String> = rep
+        .phase_seconds
+        .iter()
+        .map(|(name, s)| format!("{name} {s:.2} s"))
+        .collect();
+    println!("time: {}", phases.join(", "));
     if !rep.figures.is_empty() {
         let n = rep.figures.iter().filter(|f| f.ends_with(".png")).count();
         println!(
