@@ -84,6 +84,16 @@ fn col<'a, T: 'static>(batch: &'a RecordBatch, name: &str) -> Result<&'a T, Atla
         .ok_or_else(|| AtlasError::arrow("assemble", format!("column {name} missing or mistyped")))
 }
 
+/// IEEE-754 bits mapped so that unsigned order equals `f64::total_cmp` order.
+fn ord_bits(x: f64) -> u64 {
+    let b = x.to_bits();
+    if b >> 63 == 1 {
+        !b
+    } else {
+        b | (1 << 63)
+    }
+}
+
 fn opt(a: &Float64Array, i: usize) -> Option<f64> {
     (!a.is_null(i)).then(|| a.value(i))
 }
@@ -121,21 +131,26 @@ pub fn assemble(rows: &RecordBatch) -> Result<Assembled, AtlasError> {
     );
 
     // Deduplicate.
-    let mut idx: Vec<u32> = (0..n as u32).collect();
-    idx.sort_by(|&x, &y| {
-        let (x, y) = (x as usize, y as usize);
-        pid.value(x)
-            .cmp(pid.value(y))
-            .then(status_rank(status.value(x)).cmp(&status_rank(status.value(y))))
-            .then(source.value(x).cmp(source.value(y)))
-            .then(x.cmp(&y))
-    });
-    let mut winners: Vec<u32> = Vec::with_capacity(n);
-    for (k, &r) in idx.iter().enumerate() {
-        if k == 0 || pid.value(r as usize) != pid.value(idx[k - 1] as usize) {
-            winners.push(r);
+    // One pass with a hash map: the kept row of each id is the least by (status rank,
+    // source_file, row); the order of `winners` does not matter, it is sorted below.
+    let better = |x: usize, y: usize| {
+        (status_rank(status.value(x)), source.value(x), x)
+            < (status_rank(status.value(y)), source.value(y), y)
+    };
+    let mut best: HashMap<&str, u32> = HashMap::with_capacity(n);
+    for r in 0..n {
+        match best.entry(pid.value(r)) {
+            std::collections::hash_map::Entry::Vacant(e) => {
+                e.insert(r as u32);
+            }
+            std::collections::hash_map::Entry::Occupied(mut e) => {
+                if better(r, *e.get() as usize) {
+                    e.insert(r as u32);
+                }
+            }
         }
     }
+    let winners: Vec<u32> = best.into_values().collect();
     let duplicates = n - winners.len();
     let mut kept_per_file: BTreeMap<String, usize> = BTreeMap::new();
     for &r in &winners {
@@ -144,20 +159,35 @@ pub fn assemble(rows: &RecordBatch) -> Result<Assembled, AtlasError> {
             .or_default() += 1;
     }
 
-    // Order.
-    winners.sort_by(|&x, &y| {
-        let (x, y) = (x as usize, y as usize);
-        model
-            .value(x)
-            .cmp(model.value(y))
-            .then(p.value(x).total_cmp(&p.value(y)))
-            .then(b.value(x).total_cmp(&b.value(y)))
-            .then(dl.value(x).total_cmp(&dl.value(y)))
-            .then(i.value(x).total_cmp(&i.value(y)))
-            .then(mud.value(x).total_cmp(&mud.value(y)))
-            .then(mul.value(x).total_cmp(&mul.value(y)))
-            .then(pid.value(x).cmp(pid.value(y)))
+    // Order: precomputed integer keys (model rank, then the six coordinates as order-preserving
+    // bits), so the sort compares arrays instead of strings and floats.
+    let mut names: Vec<&str> = winners.iter().map(|&r| model.value(r as usize)).collect();
+    names.sort_unstable();
+    names.dedup();
+    let rank = |s: &str| names.binary_search(&s).unwrap_or(0) as u64;
+    let mut keyed: Vec<([u64; 7], u32)> = winners
+        .iter()
+        .map(|&r| {
+            let x = r as usize;
+            (
+                [
+                    rank(model.value(x)),
+                    ord_bits(p.value(x)),
+                    ord_bits(b.value(x)),
+                    ord_bits(dl.value(x)),
+                    ord_bits(i.value(x)),
+                    ord_bits(mud.value(x)),
+                    ord_bits(mul.value(x)),
+                ],
+                r,
+            )
+        })
+        .collect();
+    keyed.sort_unstable_by(|x, y| {
+        x.0.cmp(&y.0)
+            .then_with(|| pid.value(x.1 as usize).cmp(pid.value(y.1 as usize)))
     });
+    let winners: Vec<u32> = keyed.into_iter().map(|(_, r)| r).collect();
     let sorted = take_record_batch(rows, &UInt32Array::from(winners))
         .map_err(|e| AtlasError::arrow("sort rows", e))?;
 
@@ -176,31 +206,49 @@ pub fn assemble(rows: &RecordBatch) -> Result<Assembled, AtlasError> {
     );
     let (mu, phi, mu_se, phi_se) = (f("mu")?, f("phi")?, f("mu_stderr")?, f("phi_stderr")?);
     let m = sorted.num_rows();
-    let mut index: HashMap<(String, [u64; 5]), usize> = HashMap::new();
+    let mut index: HashMap<(&str, [u64; 5]), usize> = HashMap::new();
     let mut keys: Vec<CurveKey> = Vec::new();
     let mut samples: Vec<Vec<Sample>> = Vec::new();
     let mut sweeps: Vec<BTreeSet<String>> = Vec::new();
     let mut counts: Vec<usize> = Vec::new();
     let mut row_curve: Vec<usize> = Vec::with_capacity(m);
+    let mut last: Option<((&str, [u64; 5]), usize)> = None;
     for r in 0..m {
-        let key = CurveKey {
-            model: model.value(r).to_string(),
-            p_over_pstar: p.value(r),
-            b_tilde: b.value(r),
-            delta_l: dl.value(r),
-            mu_dry: mud.value(r),
-            mu_lub_inf: mul.value(r),
+        let bits = (
+            model.value(r),
+            [
+                p.value(r).to_bits(),
+                b.value(r).to_bits(),
+                dl.value(r).to_bits(),
+                mud.value(r).to_bits(),
+                mul.value(r).to_bits(),
+            ],
+        );
+        // Rows of a curve are mostly contiguous in this order: skip the hash lookup then.
+        let c = match last {
+            Some((k, c)) if k == bits => c,
+            _ => *index.entry(bits).or_insert_with(|| {
+                keys.push(CurveKey {
+                    model: bits.0.to_string(),
+                    p_over_pstar: p.value(r),
+                    b_tilde: b.value(r),
+                    delta_l: dl.value(r),
+                    mu_dry: mud.value(r),
+                    mu_lub_inf: mul.value(r),
+                });
+                samples.push(Vec::new());
+                sweeps.push(BTreeSet::new());
+                counts.push(0);
+                keys.len() - 1
+            }),
         };
-        let c = *index.entry(key.bits()).or_insert_with(|| {
-            keys.push(key);
-            samples.push(Vec::new());
-            sweeps.push(BTreeSet::new());
-            counts.push(0);
-            keys.len() - 1
-        });
+        last = Some((bits, c));
         row_curve.push(c);
         counts[c] += 1;
-        sweeps[c].insert(sweep.value(r).to_string());
+        let sw = sweep.value(r);
+        if !sweeps[c].contains(sw) {
+            sweeps[c].insert(sw.to_string());
+        }
         if status.value(r) == "ok" {
             if let (Some(mu), Some(phi)) = (opt(mu, r), opt(phi, r)) {
                 samples[c].push(Sample {
@@ -277,4 +325,22 @@ pub fn assemble(rows: &RecordBatch) -> Result<Assembled, AtlasError> {
 pub fn distinct_grids<'a>(metas: impl IntoIterator<Item = &'a PartMeta>) -> Vec<PartMeta> {
     let set: BTreeSet<PartMeta> = metas.into_iter().cloned().collect();
     set.into_iter().collect()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::ord_bits;
+
+    /// The integer sort key orders floats exactly as `f64::total_cmp` does.
+    #[test]
+    fn ord_bits_matches_total_cmp() {
+        let v = [
+            -1e300, -2.5, -1e-300, -0.0, 0.0, 1e-310, 1e-7, 0.9, 1.0, 3.5, 1e300,
+        ];
+        for a in v {
+            for b in v {
+                assert_eq!(ord_bits(a).cmp(&ord_bits(b)), a.total_cmp(&b), "{a} vs {b}");
+            }
+        }
+    }
 }

@@ -40,7 +40,10 @@ fn stored_ids(out: &Path) -> Vec<String> {
     }
     for e in std::fs::read_dir(out).unwrap() {
         let n = e.unwrap().file_name().to_string_lossy().to_string();
-        assert!(n.starts_with("part-") && n.ends_with(".parquet"), "unexpected file {n} in the dataset");
+        assert!(
+            n.starts_with("part-") && n.ends_with(".parquet"),
+            "unexpected file {n} in the dataset"
+        );
     }
     ids
 }
@@ -53,7 +56,10 @@ fn assert_exactly_once(grid: &Path, out: &Path) {
     assert_eq!(ids.len() as u64, g.len(), "rows");
     assert_eq!(distinct.len() as u64, g.len(), "distinct ids");
     let want: HashSet<String> = g.iter().map(|p| g.point_id(&p).to_hex()).collect();
-    assert!(distinct.iter().all(|i| want.contains(*i)), "every stored id is a point of the grid");
+    assert!(
+        distinct.iter().all(|i| want.contains(*i)),
+        "every stored id is a point of the grid"
+    );
 }
 
 fn run(args: &[&str], dir: &Path, envs: &[(&str, &str)]) -> Output {
@@ -106,7 +112,15 @@ fn coordinator(dir: &Path, extra: &[&str], envs: &[(&str, &str)]) -> (Proc, Stri
 fn worker(dir: &Path, url: &str, extra: &[&str]) -> Proc {
     Proc(
         Command::new(BIN)
-            .args(["worker", "--coordinator", url, "--slots", "1", "--patience-s", "20"])
+            .args([
+                "worker",
+                "--coordinator",
+                url,
+                "--slots",
+                "1",
+                "--patience-s",
+                "20",
+            ])
             .args(extra)
             .current_dir(dir)
             .env_remove("SWEEP_TOKEN")
@@ -129,7 +143,10 @@ fn wait_exit(p: &mut Proc, limit: Duration) -> (bool, String) {
             }
             return (st.success(), err);
         }
-        assert!(t0.elapsed() < limit, "process did not finish within {limit:?}");
+        assert!(
+            t0.elapsed() < limit,
+            "process did not finish within {limit:?}"
+        );
         std::thread::sleep(Duration::from_millis(50));
     }
 }
@@ -145,30 +162,71 @@ fn embedded_submit_resume_and_growth() {
     let dir = tempfile::tempdir().unwrap();
     let g = write_grid(dir.path(), "emb", 40);
     let out = dir.path().join("results");
-    let o = run(&["submit", g.to_str().unwrap(), "--workers", "2", "--no-progress"], dir.path(), &[]);
+    let o = run(
+        &[
+            "submit",
+            g.to_str().unwrap(),
+            "--workers",
+            "2",
+            "--no-progress",
+        ],
+        dir.path(),
+        &[],
+    );
     assert!(o.status.success(), "{}", stderr(&o));
-    assert!(stderr(&o).contains("480/480 points have results (480 computed now, 0 already on disk)"), "{}", stderr(&o));
+    assert!(
+        stderr(&o).contains("480/480 points have results (480 computed now, 0 already on disk)"),
+        "{}",
+        stderr(&o)
+    );
     assert_exactly_once(&g, &out);
-    assert!(!dir.path().join(".results.staging").read_dir().unwrap().any(|_| true), "staging left empty");
+    assert!(
+        !dir.path()
+            .join(".results.staging")
+            .read_dir()
+            .unwrap()
+            .any(|_| true),
+        "staging left empty"
+    );
 
     // Same command again: nothing to compute.
-    let o = run(&["submit", g.to_str().unwrap(), "--no-progress"], dir.path(), &[]);
+    let o = run(
+        &["submit", g.to_str().unwrap(), "--no-progress"],
+        dir.path(),
+        &[],
+    );
     assert!(o.status.success(), "{}", stderr(&o));
-    assert!(stderr(&o).contains("480/480 points have results (0 computed now, 480 already on disk)"), "{}", stderr(&o));
+    assert!(
+        stderr(&o).contains("480/480 points have results (0 computed now, 480 already on disk)"),
+        "{}",
+        stderr(&o)
+    );
 
     // A grown grid (one more b_tilde value: 160 new points) computes only the new ones.
     let grown = grid_text("emb", 40).replace("[1.0, 3.5, 5.0]", "[1.0, 3.5, 5.0, 7.0]");
     std::fs::write(&g, grown).unwrap();
-    let o = run(&["submit", g.to_str().unwrap(), "--no-progress"], dir.path(), &[]);
+    let o = run(
+        &["submit", g.to_str().unwrap(), "--no-progress"],
+        dir.path(),
+        &[],
+    );
     assert!(o.status.success(), "{}", stderr(&o));
-    assert!(stderr(&o).contains("640/640 points have results (160 computed now, 480 already on disk)"), "{}", stderr(&o));
+    assert!(
+        stderr(&o).contains("640/640 points have results (160 computed now, 480 already on disk)"),
+        "{}",
+        stderr(&o)
+    );
     assert_exactly_once(&g, &out);
 
     // explain: the id of a stored row gives back its coordinates and verifies.
     let gr = Grid::from_file(&g).unwrap();
     let p = gr.point(123).unwrap();
     let id = gr.point_id(&p).to_hex();
-    let o = run(&["explain", &id, "--out", out.to_str().unwrap()], dir.path(), &[]);
+    let o = run(
+        &["explain", &id, "--out", out.to_str().unwrap()],
+        dir.path(),
+        &[],
+    );
     assert!(o.status.success(), "{}", stderr(&o));
     let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
     assert_eq!(v["point_id"], id.as_str());
@@ -176,7 +234,16 @@ fn embedded_submit_resume_and_growth() {
     assert_eq!(v["model"], "meanfield");
     assert_eq!(v["I"].as_f64().unwrap(), p.i);
     assert_eq!(v["b_tilde"].as_f64().unwrap(), p.b_tilde);
-    let o = run(&["explain", "00000000000000000000000000000000", "--out", out.to_str().unwrap()], dir.path(), &[]);
+    let o = run(
+        &[
+            "explain",
+            "00000000000000000000000000000000",
+            "--out",
+            out.to_str().unwrap(),
+        ],
+        dir.path(),
+        &[],
+    );
     assert!(!o.status.success());
     assert!(stderr(&o).contains("has no row under"), "{}", stderr(&o));
 
@@ -185,11 +252,27 @@ fn embedded_submit_resume_and_growth() {
     let victim = &parts[0];
     let lost = sweep_store::read_keys(victim).unwrap().point_id.len();
     std::fs::write(victim, b"PAR1 truncated").unwrap();
-    let o = run(&["submit", g.to_str().unwrap(), "--no-progress"], dir.path(), &[]);
+    let o = run(
+        &["submit", g.to_str().unwrap(), "--no-progress"],
+        dir.path(),
+        &[],
+    );
     assert!(o.status.success(), "{}", stderr(&o));
     let e = stderr(&o);
-    assert!(e.contains(&format!("warning: {}: corrupt or unreadable results file", victim.display())), "{e}");
-    assert!(e.contains(&format!("({lost} computed now, {} already on disk)", 640 - lost)), "{e}");
+    assert!(
+        e.contains(&format!(
+            "warning: {}: corrupt or unreadable results file",
+            victim.display()
+        )),
+        "{e}"
+    );
+    assert!(
+        e.contains(&format!(
+            "({lost} computed now, {} already on disk)",
+            640 - lost
+        )),
+        "{e}"
+    );
     // Part names hash the ids in the order they were written: the recomputed part may have
     // replaced the corrupt file (same order) or sit beside it (other order).
     if sweep_store::read_keys(victim).is_err() {
@@ -202,14 +285,38 @@ fn embedded_submit_resume_and_growth() {
 fn bad_grid_is_refused_before_anything_runs() {
     let dir = tempfile::tempdir().unwrap();
     let g = dir.path().join("bad.yaml");
-    std::fs::write(&g, grid_text("bad", 40).replace("delta_L: [0.5, 0.9]", "delta_L: [0.5, -0.9]")).unwrap();
-    let o = run(&["submit", g.to_str().unwrap(), "--no-progress"], dir.path(), &[]);
+    std::fs::write(
+        &g,
+        grid_text("bad", 40).replace("delta_L: [0.5, 0.9]", "delta_L: [0.5, -0.9]"),
+    )
+    .unwrap();
+    let o = run(
+        &["submit", g.to_str().unwrap(), "--no-progress"],
+        dir.path(),
+        &[],
+    );
     assert!(!o.status.success());
-    assert!(stderr(&o).contains("bad.yaml:6:18: `grid.delta_L` = -0.9: delta_L must be > 0"), "{}", stderr(&o));
+    assert!(
+        stderr(&o).contains("bad.yaml:6:18: `grid.delta_L` = -0.9: delta_L must be > 0"),
+        "{}",
+        stderr(&o)
+    );
     assert!(!dir.path().join("results").exists(), "nothing ran");
-    let o = run(&["submit", g.to_str().unwrap().replace("bad", "emb").as_str(), "--no-progress"], dir.path(), &[]);
+    let o = run(
+        &[
+            "submit",
+            g.to_str().unwrap().replace("bad", "emb").as_str(),
+            "--no-progress",
+        ],
+        dir.path(),
+        &[],
+    );
     assert!(!o.status.success());
-    let o = run(&["submit", g.to_str().unwrap(), "--max-points", "10"], dir.path(), &[]);
+    let o = run(
+        &["submit", g.to_str().unwrap(), "--max-points", "10"],
+        dir.path(),
+        &[],
+    );
     assert!(!o.status.success());
 }
 
@@ -219,7 +326,15 @@ fn coordinator_and_two_workers_finish_with_every_point_once() {
     let g = write_grid(dir.path(), "two", 50);
     let (mut c, url) = coordinator(
         dir.path(),
-        &["--listen", "127.0.0.1:0", "--submit", g.to_str().unwrap(), "--exit-when-done", "--flush-rows", "64"],
+        &[
+            "--listen",
+            "127.0.0.1:0",
+            "--submit",
+            g.to_str().unwrap(),
+            "--exit-when-done",
+            "--flush-rows",
+            "64",
+        ],
         &[],
     );
     let _w1 = worker(dir.path(), &url, &[]);
@@ -228,7 +343,13 @@ fn coordinator_and_two_workers_finish_with_every_point_once() {
     assert!(ok, "{err}");
     assert!(err.contains("600/600 done"), "{err}");
     assert_exactly_once(&g, &dir.path().join("results"));
-    assert!(sweep_store::list_parts(&dir.path().join("results")).unwrap().len() >= 2, "flushed in batches");
+    assert!(
+        sweep_store::list_parts(&dir.path().join("results"))
+            .unwrap()
+            .len()
+            >= 2,
+        "flushed in batches"
+    );
 }
 
 #[test]
@@ -237,7 +358,15 @@ fn worker_killed_mid_lease_has_its_points_released() {
     let g = write_grid(dir.path(), "kill", 40);
     let (mut c, url) = coordinator(
         dir.path(),
-        &["--listen", "127.0.0.1:0", "--submit", g.to_str().unwrap(), "--exit-when-done", "--lease-ttl-ms", "600"],
+        &[
+            "--listen",
+            "127.0.0.1:0",
+            "--submit",
+            g.to_str().unwrap(),
+            "--exit-when-done",
+            "--lease-ttl-ms",
+            "600",
+        ],
         &[],
     );
     // Worker A takes a lease and holds it (heartbeating) far longer than the test.
@@ -248,7 +377,10 @@ fn worker_killed_mid_lease_has_its_points_released() {
         if s["sweeps"][0]["in_flight"].as_u64().unwrap() > 0 {
             break;
         }
-        assert!(t0.elapsed() < Duration::from_secs(20), "worker A never leased: {s}");
+        assert!(
+            t0.elapsed() < Duration::from_secs(20),
+            "worker A never leased: {s}"
+        );
         std::thread::sleep(Duration::from_millis(50));
     }
     // Heartbeats keep A's lease alive past its TTL...
@@ -266,7 +398,10 @@ fn worker_killed_mid_lease_has_its_points_released() {
     let (ok, err) = wait_exit(&mut c, Duration::from_secs(60));
     assert!(ok, "{err}");
     assert!(err.contains("480/480 done"), "{err}");
-    assert!(err.contains(" 0 failed, 1 leases lost and re-queued"), "killing a worker is not a point failure: {err}");
+    assert!(
+        err.contains(" 0 failed, 1 leases lost and re-queued"),
+        "killing a worker is not a point failure: {err}"
+    );
     assert_exactly_once(&g, &dir.path().join("results"));
 }
 
@@ -292,7 +427,11 @@ fn coordinator_killed_and_restarted_resumes_without_loss_or_duplicates() {
     let a1: Vec<&str> = a1.iter().map(|s| s.as_str()).collect();
     let (mut c1, url) = coordinator(dir.path(), &a1, &[]);
     // A slow worker: leases of 16 points, each held 20 ms, so the sweep takes a few seconds.
-    let _w = worker(dir.path(), &url, &["--hold-ms", "20", "--max-points-per-slot", "16"]);
+    let _w = worker(
+        dir.path(),
+        &url,
+        &["--hold-ms", "20", "--max-points-per-slot", "16"],
+    );
     let t0 = Instant::now();
     while sweep_store::list_parts(&out).unwrap().len() < 3 {
         assert!(t0.elapsed() < Duration::from_secs(30), "no progress");
@@ -304,7 +443,10 @@ fn coordinator_killed_and_restarted_resumes_without_loss_or_duplicates() {
     }
     let _ = c1.0.wait();
     let before = stored_ids(&out).len();
-    assert!(before > 0 && before < 2400, "killed mid-sweep ({before} rows)");
+    assert!(
+        before > 0 && before < 2400,
+        "killed mid-sweep ({before} rows)"
+    );
     // Restart on the same address; the worker reconnects by itself.
     let addr = url.trim_start_matches("http://").to_string();
     let a2 = args(&addr);
@@ -313,7 +455,10 @@ fn coordinator_killed_and_restarted_resumes_without_loss_or_duplicates() {
     let (ok, err) = wait_exit(&mut c2, Duration::from_secs(90));
     assert!(ok, "{err}");
     assert!(err.contains("2400/2400 done"), "{err}");
-    assert!(err.contains(&format!("({before} already on disk at start)")), "{err}");
+    assert!(
+        err.contains(&format!("({before} already on disk at start)")),
+        "{err}"
+    );
     assert_exactly_once(&g, &out);
 }
 
@@ -323,29 +468,70 @@ fn token_is_required_off_loopback_and_checked_on_every_call() {
     // Off loopback without a token: refused.
     let o = run(&["coordinator", "--listen", "0.0.0.0:0"], dir.path(), &[]);
     assert!(!o.status.success());
-    assert!(stderr(&o).contains("requires a shared token"), "{}", stderr(&o));
+    assert!(
+        stderr(&o).contains("requires a shared token"),
+        "{}",
+        stderr(&o)
+    );
 
     let tok = dir.path().join("token");
     std::fs::write(&tok, "s3cret-token\n").unwrap();
-    let (_c, url) = coordinator(dir.path(), &["--listen", "127.0.0.1:0", "--token-file", tok.to_str().unwrap()], &[]);
+    let (_c, url) = coordinator(
+        dir.path(),
+        &[
+            "--listen",
+            "127.0.0.1:0",
+            "--token-file",
+            tok.to_str().unwrap(),
+        ],
+        &[],
+    );
     let o = run(&["status", "--coordinator", &url], dir.path(), &[]);
     assert!(!o.status.success());
-    assert!(stderr(&o).contains("Unauthenticated") || stderr(&o).contains("unauthenticated"), "{}", stderr(&o));
+    assert!(
+        stderr(&o).contains("Unauthenticated") || stderr(&o).contains("unauthenticated"),
+        "{}",
+        stderr(&o)
+    );
     assert!(stderr(&o).contains("no token"), "{}", stderr(&o));
-    let o = run(&["status", "--coordinator", &url], dir.path(), &[("SWEEP_TOKEN", "wrong")]);
+    let o = run(
+        &["status", "--coordinator", &url],
+        dir.path(),
+        &[("SWEEP_TOKEN", "wrong")],
+    );
     assert!(!o.status.success());
     assert!(stderr(&o).contains("wrong token"), "{}", stderr(&o));
-    let o = run(&["status", "--coordinator", &url], dir.path(), &[("SWEEP_TOKEN", "s3cret-token")]);
+    let o = run(
+        &["status", "--coordinator", &url],
+        dir.path(),
+        &[("SWEEP_TOKEN", "s3cret-token")],
+    );
     assert!(o.status.success(), "{}", stderr(&o));
     assert!(String::from_utf8_lossy(&o.stdout).contains("no sweeps"));
     // With the token a sweep can be submitted remotely and computed by a worker.
     let g = write_grid(dir.path(), "tok", 10);
     let o = run(
-        &["submit", g.to_str().unwrap(), "--coordinator", &url, "--detach"],
+        &[
+            "submit",
+            g.to_str().unwrap(),
+            "--coordinator",
+            &url,
+            "--detach",
+        ],
         dir.path(),
         &[("SWEEP_TOKEN", "s3cret-token")],
     );
     assert!(o.status.success(), "{}", stderr(&o));
-    let o = run(&["submit", g.to_str().unwrap(), "--coordinator", &url, "--detach"], dir.path(), &[]);
+    let o = run(
+        &[
+            "submit",
+            g.to_str().unwrap(),
+            "--coordinator",
+            &url,
+            "--detach",
+        ],
+        dir.path(),
+        &[],
+    );
     assert!(!o.status.success(), "submit without the token is refused");
 }

@@ -2,7 +2,7 @@
 //!
 //! The id is the first 16 bytes (32 hex characters) of blake3 over a canonical byte string:
 //!
-//! 1. the domain tag `b"sweep-point\0"` and [`SCHEMA_VERSION`](crate::SCHEMA_VERSION) as u32 LE;
+//! 1. the domain tag `b"sweep-point\0"` and [`crate::SCHEMA_VERSION`] as u32 LE;
 //! 2. the model name, then a 0 byte;
 //! 3. P/P*, b̃, ΔL, I as `f64::to_bits()` little-endian (−0.0 is normalised to 0.0 when parsing);
 //! 4. μ_dry, μ_lub∞; then the closure: byte 0 for the paper's default, or byte 1 and the
@@ -143,7 +143,7 @@ pub fn canonical(grid: &Grid, p: &Point) -> Canonical {
         None => "paper_default".to_string(),
         Some(c) => hex::encode(c.digest),
     };
-    let contact_distribution = (p.model == Model::MeanFieldExt).then(|| CanonicalExt {
+    let contact_distribution = (p.model == Model::MeanFieldExt).then_some(CanonicalExt {
         alpha: ph.alpha,
         beta: ph.beta,
         f_coeff: ph.f_coeff,

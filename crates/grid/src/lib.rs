@@ -240,21 +240,31 @@ impl Grid {
     /// Parses grid text whose closure table (if any) was already resolved elsewhere: a worker
     /// gets the grid text and the table's [`ClosureRef`] from the coordinator and need not see
     /// the file.
-    pub fn parse_resolved(text: &str, file: &str, closure: Option<ClosureRef>) -> Result<Grid, GridError> {
+    pub fn parse_resolved(
+        text: &str,
+        file: &str,
+        closure: Option<ClosureRef>,
+    ) -> Result<Grid, GridError> {
         parse::parse(text, file, parse::ClosureSource::Known(closure))
     }
 
     /// Number of points per model.
     pub fn points_per_model(&self) -> u64 {
         let a = &self.axes;
-        [a.p_over_pstar.len(), a.b_tilde.len(), a.delta_l.len(), a.i.len()]
-            .iter()
-            .fold(1u64, |acc, &n| acc.saturating_mul(n as u64))
+        [
+            a.p_over_pstar.len(),
+            a.b_tilde.len(),
+            a.delta_l.len(),
+            a.i.len(),
+        ]
+        .iter()
+        .fold(1u64, |acc, &n| acc.saturating_mul(n as u64))
     }
 
     /// Number of points (saturating at `u64::MAX`).
     pub fn len(&self) -> u64 {
-        self.points_per_model().saturating_mul(self.models.len() as u64)
+        self.points_per_model()
+            .saturating_mul(self.models.len() as u64)
     }
 
     /// Whether the grid has no points (never true for a validated grid).

@@ -1,13 +1,20 @@
 //! grid.yaml → [`Grid`], with spans for every error.
 
 use crate::{
-    Axes, ClosureRef, DemFriction, DemSettings, Grid, GridError, Location, Model,
-    PhysicsSettings,
+    Axes, ClosureRef, DemFriction, DemSettings, Grid, GridError, Location, Model, PhysicsSettings,
 };
 use saphyr::{LoadableYamlNode, MarkedYaml, Scalar, YamlData};
 use std::path::{Path, PathBuf};
 
-const TOP_KEYS: &[&str] = &["name", "description", "models", "grid", "physics", "dem", "output"];
+const TOP_KEYS: &[&str] = &[
+    "name",
+    "description",
+    "models",
+    "grid",
+    "physics",
+    "dem",
+    "output",
+];
 const AXIS_KEYS: &[&str] = &["P_over_Pstar", "b_tilde", "delta_L", "I"];
 const PHYSICS_KEYS: &[&str] = &[
     "mu_dry",
@@ -103,10 +110,7 @@ fn entries<'n, 'i>(
     Ok(out)
 }
 
-fn get<'n, 'i>(
-    entries: &[(String, &'n MarkedYaml<'i>)],
-    key: &str,
-) -> Option<&'n MarkedYaml<'i>> {
+fn get<'n, 'i>(entries: &[(String, &'n MarkedYaml<'i>)], key: &str) -> Option<&'n MarkedYaml<'i>> {
     entries.iter().find(|(k, _)| k == key).map(|(_, v)| *v)
 }
 
@@ -382,7 +386,10 @@ fn physics(
             n,
             "physics.mu_lub_inf",
             ph.mu_lub_inf,
-            &format!("must be < mu_dry = {} (0 <= mu_lub_inf < mu_dry)", ph.mu_dry),
+            &format!(
+                "must be < mu_dry = {} (0 <= mu_lub_inf < mu_dry)",
+                ph.mu_dry
+            ),
         ));
     }
     Ok(ph)
@@ -408,7 +415,13 @@ fn dem(ctx: &Ctx, node: &MarkedYaml) -> Result<DemSettings, GridError> {
             "threads" => {
                 let t = integer(ctx, v, &key)?;
                 if !(1..=4096).contains(&t) {
-                    return Err(range_err(ctx, v, &key, t as f64, "threads must be in 1..=4096"));
+                    return Err(range_err(
+                        ctx,
+                        v,
+                        &key,
+                        t as f64,
+                        "threads must be in 1..=4096",
+                    ));
                 }
                 d.threads = t as usize;
             }
@@ -426,7 +439,13 @@ fn dem(ctx: &Ctx, node: &MarkedYaml) -> Result<DemSettings, GridError> {
                         let ckey = format!("{key}.constant");
                         let x = number(ctx, c, &ckey)?;
                         if x < 0.0 {
-                            return Err(range_err(ctx, c, &ckey, x, "a friction coefficient must be >= 0"));
+                            return Err(range_err(
+                                ctx,
+                                c,
+                                &ckey,
+                                x,
+                                "a friction coefficient must be >= 0",
+                            ));
                         }
                         DemFriction::Constant(x)
                     }
@@ -446,7 +465,9 @@ fn dem(ctx: &Ctx, node: &MarkedYaml) -> Result<DemSettings, GridError> {
                     }
                     "cell_x_d" => d.cell_x_d = x,
                     "cell_y_d" => d.cell_y_d = x,
-                    "height_d" if x < 2.0 => return bad("the layer must be at least 2 diameters thick"),
+                    "height_d" if x < 2.0 => {
+                        return bad("the layer must be at least 2 diameters thick")
+                    }
                     "height_d" => d.height_d = x,
                     "polydispersity" if !(0.0..0.5).contains(&x) => {
                         return bad("polydispersity must be in [0, 0.5)")

@@ -25,10 +25,19 @@ fn expansion_counts_order_and_endpoints() {
     assert_eq!(g.axes.p_over_pstar, vec![1e-7, 1e-6, 1e-5, 1e-4, 1e-3]);
     assert_eq!(g.axes.i[0], 1e-4);
     assert_eq!(g.axes.i[40], 1.0);
-    assert_eq!(g.axes.i[10], 1e-3, "integer exponents give the exact decimal");
+    assert_eq!(
+        g.axes.i[10], 1e-3,
+        "integer exponents give the exact decimal"
+    );
     let first = g.point(0).unwrap();
     assert_eq!(
-        (first.model, first.p_over_pstar, first.b_tilde, first.delta_l, first.i),
+        (
+            first.model,
+            first.p_over_pstar,
+            first.b_tilde,
+            first.delta_l,
+            first.i
+        ),
         (Model::MeanField, 1e-7, 1.0, 0.5, 1e-4)
     );
     // I is innermost: index 1 moves along I only.
@@ -38,7 +47,13 @@ fn expansion_counts_order_and_endpoints() {
     assert_eq!(g.point(41).unwrap().delta_l, 0.9);
     let last = g.point(g.len() - 1).unwrap();
     assert_eq!(
-        (last.model, last.p_over_pstar, last.b_tilde, last.delta_l, last.i),
+        (
+            last.model,
+            last.p_over_pstar,
+            last.b_tilde,
+            last.delta_l,
+            last.i
+        ),
         (Model::MeanFieldExt, 1e-3, 5.0, 1.5, 1.0)
     );
     assert!(g.point(g.len()).is_none());
@@ -46,7 +61,12 @@ fn expansion_counts_order_and_endpoints() {
     // find() inverts point().
     for k in [0, 1, 41, 1844, 1845, 3000, g.len() - 1] {
         let p = g.point(k).unwrap();
-        assert_eq!(g.find(p.model, p.p_over_pstar, p.b_tilde, p.delta_l, p.i).unwrap().index, k);
+        assert_eq!(
+            g.find(p.model, p.p_over_pstar, p.b_tilde, p.delta_l, p.i)
+                .unwrap()
+                .index,
+            k
+        );
     }
 }
 
@@ -88,10 +108,18 @@ fn ids_are_stable_distinct_and_content_addressed() {
     let mu = parse(&BASE.replace("output:", "physics: {mu_dry: 0.6}\noutput:")).unwrap();
     assert_ne!(mu.point_id(&mu.point(0).unwrap()).to_hex(), id0);
     let alpha = parse(&BASE.replace("output:", "physics: {alpha: 0.6}\noutput:")).unwrap();
-    assert_eq!(alpha.point_id(&alpha.point(0).unwrap()).to_hex(), id0, "meanfield ignores alpha");
+    assert_eq!(
+        alpha.point_id(&alpha.point(0).unwrap()).to_hex(),
+        id0,
+        "meanfield ignores alpha"
+    );
     let ext = g.point(1845).unwrap();
     let ext_alpha = alpha.point(1845).unwrap();
-    assert_ne!(g.point_id(&ext), alpha.point_id(&ext_alpha), "meanfield_ext reads alpha");
+    assert_ne!(
+        g.point_id(&ext),
+        alpha.point_id(&ext_alpha),
+        "meanfield_ext reads alpha"
+    );
 
     // The id round-trips through hex, and the canonical fields name it.
     assert_eq!(PointId::from_hex(&id0).unwrap(), g.point_id(&p0));
@@ -117,14 +145,21 @@ fn dem_ids_ignore_threads_but_not_seed() {
     assert_eq!(t("threads: 1"), t("threads: 2"));
     assert_ne!(t("seed: 1"), t("seed: 2"));
     assert_ne!(t("friction: coated"), t("friction: {constant: 0.5}"));
-    assert_eq!(t(""), t("seed: 1, threads: 1, pressure_Pa: 1000"), "defaults are explicit values");
+    assert_eq!(
+        t(""),
+        t("seed: 1, threads: 1, pressure_Pa: 1000"),
+        "defaults are explicit values"
+    );
 }
 
 #[test]
 fn minus_zero_is_zero() {
     let a = parse(&BASE.replace("[1.0, 3.5, 5.0]", "[-0.0]")).unwrap();
     let b = parse(&BASE.replace("[1.0, 3.5, 5.0]", "[0.0]")).unwrap();
-    assert_eq!(a.point_id(&a.point(0).unwrap()), b.point_id(&b.point(0).unwrap()));
+    assert_eq!(
+        a.point_id(&a.point(0).unwrap()),
+        b.point_id(&b.point(0).unwrap())
+    );
 }
 
 /// Each kind of bad input: (text, substring the message must contain).
@@ -132,50 +167,147 @@ fn minus_zero_is_zero() {
 fn bad_input_names_file_line_column_and_key() {
     let cases: &[(&str, &str)] = &[
         // unknown keys, at each level
-        ("name: t\nmodel: [meanfield]\n", "t.yaml:2:1: unknown key `model` in the top level"),
-        (&BASE.replace("b_tilde:", "b_tild:"), "t.yaml:5:3: unknown key `b_tild` in grid"),
-        (&BASE.replace("output:", "physics: {mu_dri: 0.5}\noutput:"), "t.yaml:8:11: unknown key `mu_dri` in physics"),
-        (&BASE.replace("{logspace: [-7, -3, 5]}", "{logspaec: [-7, -3, 5]}"), "t.yaml:4:18: unknown key `logspaec` in grid.P_over_Pstar"),
+        (
+            "name: t\nmodel: [meanfield]\n",
+            "t.yaml:2:1: unknown key `model` in the top level",
+        ),
+        (
+            &BASE.replace("b_tilde:", "b_tild:"),
+            "t.yaml:5:3: unknown key `b_tild` in grid",
+        ),
+        (
+            &BASE.replace("output:", "physics: {mu_dri: 0.5}\noutput:"),
+            "t.yaml:8:11: unknown key `mu_dri` in physics",
+        ),
+        (
+            &BASE.replace("{logspace: [-7, -3, 5]}", "{logspaec: [-7, -3, 5]}"),
+            "t.yaml:4:18: unknown key `logspaec` in grid.P_over_Pstar",
+        ),
         // missing keys
-        (&BASE.replace("  delta_L: [0.5, 0.9, 1.5]\n", ""), "t.yaml:4:3: missing key `grid.delta_L`"),
+        (
+            &BASE.replace("  delta_L: [0.5, 0.9, 1.5]\n", ""),
+            "t.yaml:4:3: missing key `grid.delta_L`",
+        ),
         ("models: [meanfield]\n", "t.yaml:1:1: missing key `name`"),
         // wrong types
-        (&BASE.replace("[1.0, 3.5, 5.0]", "[1.0, thick, 5.0]"), "t.yaml:5:18: `grid.b_tilde`: expected a number, found string \"thick\""),
-        (&BASE.replace("name: t", "name: [t]"), "t.yaml:1:7: `name`: expected a string"),
-        (&BASE.replace("{logspace: [-4, 0, 41]}", "{logspace: [-4, 0]}"), "`grid.I.logspace`: expected a list of three items"),
+        (
+            &BASE.replace("[1.0, 3.5, 5.0]", "[1.0, thick, 5.0]"),
+            "t.yaml:5:18: `grid.b_tilde`: expected a number, found string \"thick\"",
+        ),
+        (
+            &BASE.replace("name: t", "name: [t]"),
+            "t.yaml:1:7: `name`: expected a string",
+        ),
+        (
+            &BASE.replace("{logspace: [-4, 0, 41]}", "{logspace: [-4, 0]}"),
+            "`grid.I.logspace`: expected a list of three items",
+        ),
         // empty axes, bad counts
-        (&BASE.replace("[1.0, 3.5, 5.0]", "[]"), "t.yaml:5:12: `grid.b_tilde`: empty"),
-        (&BASE.replace("[meanfield, meanfield_ext]", "[]"), "t.yaml:2:9: `models`: empty"),
-        (&BASE.replace("[-4, 0, 41]", "[-4, 0, 0]"), "t.yaml:7:25: `grid.I.logspace`: n = 0 must be an integer >= 1"),
-        (&BASE.replace("[-4, 0, 41]", "[-4, 0, 2.5]"), "`grid.I.logspace`: n = 2.5 must be an integer >= 1"),
+        (
+            &BASE.replace("[1.0, 3.5, 5.0]", "[]"),
+            "t.yaml:5:12: `grid.b_tilde`: empty",
+        ),
+        (
+            &BASE.replace("[meanfield, meanfield_ext]", "[]"),
+            "t.yaml:2:9: `models`: empty",
+        ),
+        (
+            &BASE.replace("[-4, 0, 41]", "[-4, 0, 0]"),
+            "t.yaml:7:25: `grid.I.logspace`: n = 0 must be an integer >= 1",
+        ),
+        (
+            &BASE.replace("[-4, 0, 41]", "[-4, 0, 2.5]"),
+            "`grid.I.logspace`: n = 2.5 must be an integer >= 1",
+        ),
         // NaN and infinities
-        (&BASE.replace("[0.5, 0.9, 1.5]", "[0.5, .nan]"), "t.yaml:6:18: `grid.delta_L` = NaN: not a finite number"),
-        (&BASE.replace("[1.0, 3.5, 5.0]", "[.inf]"), "t.yaml:5:13: `grid.b_tilde` = inf: not a finite number"),
-        (&BASE.replace("output:", "physics: {mu_dry: -.inf}\noutput:"), "`physics.mu_dry` = -inf: not a finite number"),
+        (
+            &BASE.replace("[0.5, 0.9, 1.5]", "[0.5, .nan]"),
+            "t.yaml:6:18: `grid.delta_L` = NaN: not a finite number",
+        ),
+        (
+            &BASE.replace("[1.0, 3.5, 5.0]", "[.inf]"),
+            "t.yaml:5:13: `grid.b_tilde` = inf: not a finite number",
+        ),
+        (
+            &BASE.replace("output:", "physics: {mu_dry: -.inf}\noutput:"),
+            "`physics.mu_dry` = -inf: not a finite number",
+        ),
         // physical ranges
-        (&BASE.replace("{logspace: [-7, -3, 5]}", "[0.0]"), "t.yaml:4:18: `grid.P_over_Pstar` = 0: P/P* must be > 0"),
-        (&BASE.replace("[1.0, 3.5, 5.0]", "[1.0, -2]"), "t.yaml:5:18: `grid.b_tilde` = -2: b_tilde must be >= 0"),
-        (&BASE.replace("[0.5, 0.9, 1.5]", "[0]"), "`grid.delta_L` = 0: delta_L must be > 0"),
-        (&BASE.replace("{logspace: [-4, 0, 41]}", "{linspace: [-1, 1, 3]}"), "`grid.I` = -1: the inertial number I must be > 0"),
-        (&BASE.replace("output:", "physics: {mu_dry: 0.5, mu_lub_inf: 0.5}\noutput:"), "t.yaml:8:36: `physics.mu_lub_inf` = 0.5: must be < mu_dry = 0.5"),
-        (&BASE.replace("output:", "physics: {mu_lub_inf: -0.1}\noutput:"), "`physics.mu_lub_inf` = -0.1: mu_lub_inf must be >= 0"),
-        (&BASE.replace("[1.0, 3.5, 5.0]", "[1.0, 1.0]"), "t.yaml:5:18: `grid.b_tilde`: value 1 appears twice"),
+        (
+            &BASE.replace("{logspace: [-7, -3, 5]}", "[0.0]"),
+            "t.yaml:4:18: `grid.P_over_Pstar` = 0: P/P* must be > 0",
+        ),
+        (
+            &BASE.replace("[1.0, 3.5, 5.0]", "[1.0, -2]"),
+            "t.yaml:5:18: `grid.b_tilde` = -2: b_tilde must be >= 0",
+        ),
+        (
+            &BASE.replace("[0.5, 0.9, 1.5]", "[0]"),
+            "`grid.delta_L` = 0: delta_L must be > 0",
+        ),
+        (
+            &BASE.replace("{logspace: [-4, 0, 41]}", "{linspace: [-1, 1, 3]}"),
+            "`grid.I` = -1: the inertial number I must be > 0",
+        ),
+        (
+            &BASE.replace(
+                "output:",
+                "physics: {mu_dry: 0.5, mu_lub_inf: 0.5}\noutput:",
+            ),
+            "t.yaml:8:36: `physics.mu_lub_inf` = 0.5: must be < mu_dry = 0.5",
+        ),
+        (
+            &BASE.replace("output:", "physics: {mu_lub_inf: -0.1}\noutput:"),
+            "`physics.mu_lub_inf` = -0.1: mu_lub_inf must be >= 0",
+        ),
+        (
+            &BASE.replace("[1.0, 3.5, 5.0]", "[1.0, 1.0]"),
+            "t.yaml:5:18: `grid.b_tilde`: value 1 appears twice",
+        ),
         // model names
-        (&BASE.replace("meanfield_ext]", "meanfeld_ext]"), "t.yaml:2:21: `models`: unknown model `meanfeld_ext`"),
+        (
+            &BASE.replace("meanfield_ext]", "meanfeld_ext]"),
+            "t.yaml:2:21: `models`: unknown model `meanfeld_ext`",
+        ),
         // DEM section (read only when models has dem)
-        (&BASE.replace("[meanfield, meanfield_ext]", "[dem]").replace("output:", "dem: {friction: waxed}\noutput:"), "t.yaml:8:17: `dem.friction`: expected `coated` or {constant: mu_p}"),
-        (&BASE.replace("[meanfield, meanfield_ext]", "[dem]").replace("output:", "dem: {seed: 1.5}\noutput:"), "`dem.seed`: expected an integer"),
-        (&BASE.replace("[meanfield, meanfield_ext]", "[dem]").replace("output:", "dem: {pressure_Pa: -5}\noutput:"), "`dem.pressure_Pa` = -5: pressure must be > 0 Pa"),
-        (&BASE.replace("[meanfield, meanfield_ext]", "[dem]").replace("output:", "dem: {strain: 5}\noutput:"), "unknown key `strain` in dem"),
+        (
+            &BASE
+                .replace("[meanfield, meanfield_ext]", "[dem]")
+                .replace("output:", "dem: {friction: waxed}\noutput:"),
+            "t.yaml:8:17: `dem.friction`: expected `coated` or {constant: mu_p}",
+        ),
+        (
+            &BASE
+                .replace("[meanfield, meanfield_ext]", "[dem]")
+                .replace("output:", "dem: {seed: 1.5}\noutput:"),
+            "`dem.seed`: expected an integer",
+        ),
+        (
+            &BASE
+                .replace("[meanfield, meanfield_ext]", "[dem]")
+                .replace("output:", "dem: {pressure_Pa: -5}\noutput:"),
+            "`dem.pressure_Pa` = -5: pressure must be > 0 Pa",
+        ),
+        (
+            &BASE
+                .replace("[meanfield, meanfield_ext]", "[dem]")
+                .replace("output:", "dem: {strain: 5}\noutput:"),
+            "unknown key `strain` in dem",
+        ),
         // syntax
         ("name: t\ngrid: [\n", "t.yaml:3:1: YAML syntax error"),
-        ("name: t\nname: u\n", "t.yaml:2:1: YAML syntax error: duplicated key"),
+        (
+            "name: t\nname: u\n",
+            "t.yaml:2:1: YAML syntax error: duplicated key",
+        ),
     ];
     let mut bad = Vec::new();
     for (text, want) in cases {
         match parse(text) {
             Ok(_) => bad.push(format!("accepted, want: {want}")),
-            Err(e) if !e.to_string().contains(want) => bad.push(format!("  got: {e}\n want: {want}")),
+            Err(e) if !e.to_string().contains(want) => {
+                bad.push(format!("  got: {e}\n want: {want}"))
+            }
             Err(_) => {}
         }
     }
@@ -207,7 +339,11 @@ fn closure_table_digest_enters_the_id() {
     assert_ne!(id(&a), id(&b));
     assert_ne!(id(&a), id(&parse(BASE).unwrap()));
     let e = Grid::parse(&text.replace("c.csv", "missing.csv"), "t.yaml", dir.path()).unwrap_err();
-    assert!(e.to_string().contains("missing.csv (t.yaml:8:26: `physics.closure_table`): cannot read"), "{e}");
+    assert!(
+        e.to_string()
+            .contains("missing.csv (t.yaml:8:26: `physics.closure_table`): cannot read"),
+        "{e}"
+    );
     // A worker gets the reference from the coordinator instead of reading the file.
     let r = Grid::parse_resolved(&text, "t.yaml", a.physics.closure_table.clone()).unwrap();
     assert_eq!(id(&r), id(&a));
@@ -222,7 +358,7 @@ fn every_shipped_sweep_parses() {
         let p = e.unwrap().path();
         if p.extension().is_some_and(|x| x == "yaml" || x == "yml") {
             let g = Grid::from_file(&p).unwrap_or_else(|e| panic!("{e}"));
-            assert!(g.len() >= 1, "{}", p.display());
+            assert!(!g.is_empty(), "{}", p.display());
             n += 1;
         }
     }

@@ -27,7 +27,14 @@ pub(crate) struct DemModel {
 fn packing_key(c: &ShearConfig) -> [u8; 32] {
     let mut h = blake3::Hasher::new();
     h.update(b"sweep-packing\0");
-    for x in [c.pressure_pa, c.diameter_m, c.cell_x_d, c.cell_y_d, c.height_d, c.polydispersity] {
+    for x in [
+        c.pressure_pa,
+        c.diameter_m,
+        c.cell_x_d,
+        c.cell_y_d,
+        c.height_d,
+        c.polydispersity,
+    ] {
         h.update(&x.to_bits().to_le_bytes());
     }
     h.update(&c.seed.to_le_bytes());
@@ -50,7 +57,8 @@ impl DemModel {
         let friction = match d.friction {
             DemFriction::Constant(x) => FrictionModel::Constant(x),
             DemFriction::Coated => FrictionModel::Coated {
-                law: FrictionLaw::new(self.mu_dry, self.mu_lub_inf, p.delta_l).map_err(|e| e.to_string())?,
+                law: FrictionLaw::new(self.mu_dry, self.mu_lub_inf, p.delta_l)
+                    .map_err(|e| e.to_string())?,
                 p_over_pstar: p.p_over_pstar,
                 b_tilde: p.b_tilde,
             },
@@ -82,8 +90,12 @@ impl DemModel {
             let mut m = self.cache.lock().unwrap_or_else(|e| e.into_inner());
             m.entry(packing_key(cfg)).or_default().clone()
         };
-        slot.get_or_init(|| compact(cfg).map(Arc::new).map_err(|e| format!("compaction: {e}")))
-            .clone()
+        slot.get_or_init(|| {
+            compact(cfg)
+                .map(Arc::new)
+                .map_err(|e| format!("compaction: {e}"))
+        })
+        .clone()
     }
 
     /// Number of packings compacted so far.
@@ -105,12 +117,19 @@ impl DemModel {
             Err(e) => PointResult::failed(format!("shear: {e}"), t0.elapsed().as_secs_f64()),
             Ok(m) => PointResult {
                 // A point that did not reach a steady state keeps its numbers but says so.
-                status: if m.steady { Status::Ok } else { Status::NotSteady },
+                status: if m.steady {
+                    Status::Ok
+                } else {
+                    Status::NotSteady
+                },
                 mu: Some(m.mu),
                 phi: Some(m.phi),
                 mu_p_eff: Some(m.mu_p_mean),
                 error: (!m.steady).then(|| {
-                    format!("not steady within the strain budget of {}", cfg.strain_budget)
+                    format!(
+                        "not steady within the strain budget of {}",
+                        cfg.strain_budget
+                    )
                 }),
                 wall_time_s: t0.elapsed().as_secs_f64(),
                 dem: Some(DemExtra {
@@ -149,16 +168,29 @@ mod tests {
     #[test]
     fn points_sharing_pressure_and_seed_share_a_packing_key() {
         let (g, m) = model("seed: 3");
-        let keys: Vec<_> = g.iter().map(|p| packing_key(&m.config(&p).unwrap())).collect();
+        let keys: Vec<_> = g
+            .iter()
+            .map(|p| packing_key(&m.config(&p).unwrap()))
+            .collect();
         assert_eq!(keys.len(), 4);
-        assert!(keys.iter().all(|k| *k == keys[0]), "I and P/P* do not enter the packing");
+        assert!(
+            keys.iter().all(|k| *k == keys[0]),
+            "I and P/P* do not enter the packing"
+        );
         let (g2, m2) = model("seed: 4");
         let p = g2.point(0).unwrap();
         assert_ne!(packing_key(&m2.config(&p).unwrap()), keys[0]);
         let (g3, m3) = model("seed: 3, pressure_Pa: 2000");
-        assert_ne!(packing_key(&m3.config(&g3.point(0).unwrap()).unwrap()), keys[0]);
+        assert_ne!(
+            packing_key(&m3.config(&g3.point(0).unwrap()).unwrap()),
+            keys[0]
+        );
         let (g4, m4) = model("seed: 3, friction: {constant: 0.5}");
-        assert_eq!(packing_key(&m4.config(&g4.point(0).unwrap()).unwrap()), keys[0], "friction does not enter");
+        assert_eq!(
+            packing_key(&m4.config(&g4.point(0).unwrap()).unwrap()),
+            keys[0],
+            "friction does not enter"
+        );
     }
 
     #[test]
@@ -170,7 +202,11 @@ mod tests {
         assert_eq!(c.threads, 2);
         assert_eq!(c.cohesion.map(|x| x.pull_off_n), Some(1e-6));
         match c.friction {
-            FrictionModel::Coated { law, p_over_pstar, b_tilde } => {
+            FrictionModel::Coated {
+                law,
+                p_over_pstar,
+                b_tilde,
+            } => {
                 assert_eq!((law.mu_dry, law.mu_lub_inf, law.delta_l), (0.5, 0.05, 0.9));
                 assert_eq!((p_over_pstar, b_tilde), (1e-4, 3.5));
             }

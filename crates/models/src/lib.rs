@@ -138,11 +138,16 @@ pub struct Evaluator {
 impl Evaluator {
     /// Builds the models `grid` needs. `closure_rows` must be given when the grid names a
     /// closure table (`sweep_store::load_closure_table` reads it).
-    pub fn new(grid: &Grid, closure_rows: Option<Vec<ClosureRow>>) -> Result<Evaluator, ModelError> {
+    pub fn new(
+        grid: &Grid,
+        closure_rows: Option<Vec<ClosureRow>>,
+    ) -> Result<Evaluator, ModelError> {
         let ph = &grid.physics;
         let closure = match (&ph.closure_table, closure_rows) {
             (_, Some(rows)) => Closure::from_rows(rows)?,
-            (Some(c), None) => return Err(ModelError::ClosureNotLoaded(c.path.display().to_string())),
+            (Some(c), None) => {
+                return Err(ModelError::ClosureNotLoaded(c.path.display().to_string()))
+            }
             (None, None) => Closure::paper_default(),
         };
         let dist = ContactDistribution {
@@ -194,17 +199,22 @@ impl Evaluator {
         };
         let dt = t0.elapsed().as_secs_f64();
         match flow {
-            Ok(f) if f.mu.is_finite() && f.phi.is_finite() && f.mu_p_eff.is_finite() => PointResult {
-                status: Status::Ok,
-                mu: Some(f.mu),
-                phi: Some(f.phi),
-                mu_p_eff: Some(f.mu_p_eff),
-                error: None,
-                wall_time_s: dt,
-                dem: None,
-            },
+            Ok(f) if f.mu.is_finite() && f.phi.is_finite() && f.mu_p_eff.is_finite() => {
+                PointResult {
+                    status: Status::Ok,
+                    mu: Some(f.mu),
+                    phi: Some(f.phi),
+                    mu_p_eff: Some(f.mu_p_eff),
+                    error: None,
+                    wall_time_s: dt,
+                    dem: None,
+                }
+            }
             Ok(f) => PointResult::failed(
-                format!("non-finite result mu={} phi={} mu_p_eff={}", f.mu, f.phi, f.mu_p_eff),
+                format!(
+                    "non-finite result mu={} phi={} mu_p_eff={}",
+                    f.mu, f.phi, f.mu_p_eff
+                ),
                 dt,
             ),
             Err(e) => PointResult::failed(e, dt),

@@ -22,12 +22,18 @@ fn grid_defaults_are_the_physics_defaults() {
     assert_eq!(d.mu_dry, sweep_physics::defaults::MODEL_MU_DRY);
     assert_eq!(d.mu_lub_inf, sweep_physics::defaults::MODEL_MU_LUB_INF);
     let c = ContactDistribution::default();
-    assert_eq!((d.alpha, d.beta, d.f_coeff, d.f_exponent), (c.alpha, c.beta, c.f_coeff, c.f_exponent));
+    assert_eq!(
+        (d.alpha, d.beta, d.f_coeff, d.f_exponent),
+        (c.alpha, c.beta, c.f_coeff, c.f_exponent)
+    );
 }
 
 #[test]
 fn meanfield_points_equal_the_physics_crate() {
-    let g = grid("meanfield, meanfield_ext", "physics: {mu_dry: 0.45, mu_lub_inf: 0.04}\n");
+    let g = grid(
+        "meanfield, meanfield_ext",
+        "physics: {mu_dry: 0.45, mu_lub_inf: 0.04}\n",
+    );
     let ev = Evaluator::new(&g, None).unwrap();
     let mut n_ext = 0;
     for p in g.iter() {

@@ -15,11 +15,15 @@ pub const AUTH_HEADER: &str = "authorization";
 
 /// Reads a token from a file (surrounding whitespace ignored; empty refused).
 pub fn read_token_file(path: &Path) -> Result<String, RpcError> {
-    let t = std::fs::read_to_string(path)
-        .map_err(|e| RpcError::Security(format!("{}: cannot read token file: {e}", path.display())))?;
+    let t = std::fs::read_to_string(path).map_err(|e| {
+        RpcError::Security(format!("{}: cannot read token file: {e}", path.display()))
+    })?;
     let t = t.trim().to_string();
     if t.is_empty() {
-        return Err(RpcError::Security(format!("{}: token file is empty", path.display())));
+        return Err(RpcError::Security(format!(
+            "{}: token file is empty",
+            path.display()
+        )));
     }
     Ok(t)
 }
@@ -83,9 +87,15 @@ impl tonic::service::Interceptor for ServerAuth {
                     .remote_addr()
                     .map(|a| a.to_string())
                     .unwrap_or_else(|| "unknown peer".into());
-                let why = if other.is_some() { "wrong token" } else { "no token" };
+                let why = if other.is_some() {
+                    "wrong token"
+                } else {
+                    "no token"
+                };
                 tracing::warn!(peer = %peer, "rejected unauthenticated call: {why}");
-                Err(Status::unauthenticated(format!("{why}: this coordinator requires its shared token")))
+                Err(Status::unauthenticated(format!(
+                    "{why}: this coordinator requires its shared token"
+                )))
             }
         }
     }
@@ -101,11 +111,9 @@ impl ClientAuth {
     /// Carries `token` (None: nothing added).
     pub fn new(token: Option<&str>) -> Result<ClientAuth, RpcError> {
         let header = match token {
-            Some(t) => Some(
-                format!("Bearer {t}")
-                    .parse()
-                    .map_err(|_| RpcError::Security("the token has characters not allowed in a header".into()))?,
-            ),
+            Some(t) => Some(format!("Bearer {t}").parse().map_err(|_| {
+                RpcError::Security("the token has characters not allowed in a header".into())
+            })?),
             None => None,
         };
         Ok(ClientAuth { header })
@@ -133,7 +141,8 @@ pub struct ServerTls {
 impl ServerTls {
     pub(crate) fn config(&self) -> Result<tonic::transport::ServerTlsConfig, RpcError> {
         let read = |p: &Path| {
-            std::fs::read(p).map_err(|e| RpcError::Security(format!("{}: cannot read: {e}", p.display())))
+            std::fs::read(p)
+                .map_err(|e| RpcError::Security(format!("{}: cannot read: {e}", p.display())))
         };
         let id = tonic::transport::Identity::from_pem(read(&self.cert)?, read(&self.key)?);
         Ok(tonic::transport::ServerTlsConfig::new().identity(id))
@@ -141,8 +150,12 @@ impl ServerTls {
 }
 
 /// TLS for a client: the CA that signed the coordinator's certificate.
-pub(crate) fn client_tls(ca: &Path, domain: &str) -> Result<tonic::transport::ClientTlsConfig, RpcError> {
-    let pem = std::fs::read(ca).map_err(|e| RpcError::Security(format!("{}: cannot read: {e}", ca.display())))?;
+pub(crate) fn client_tls(
+    ca: &Path,
+    domain: &str,
+) -> Result<tonic::transport::ClientTlsConfig, RpcError> {
+    let pem = std::fs::read(ca)
+        .map_err(|e| RpcError::Security(format!("{}: cannot read: {e}", ca.display())))?;
     Ok(tonic::transport::ClientTlsConfig::new()
         .ca_certificate(tonic::transport::Certificate::from_pem(pem))
         .domain_name(domain.to_string()))

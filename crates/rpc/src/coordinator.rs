@@ -54,7 +54,11 @@ impl CoordinatorConfig {
     /// Applies `SWEEP_LEASE_TTL_MS` and `SWEEP_FLUSH_ROWS` / `SWEEP_FLUSH_MS` from the
     /// environment (used by tests and benchmarks to shorten or tune them).
     pub fn with_env_overrides(mut self) -> Self {
-        let num = |k: &str| std::env::var(k).ok().and_then(|v| v.trim().parse::<u64>().ok());
+        let num = |k: &str| {
+            std::env::var(k)
+                .ok()
+                .and_then(|v| v.trim().parse::<u64>().ok())
+        };
         if let Some(ms) = num("SWEEP_LEASE_TTL_MS") {
             self.lease_ttl = Duration::from_millis(ms.max(1));
         }
@@ -89,11 +93,19 @@ struct AxisIndex {
 impl AxisIndex {
     fn new(g: &Grid) -> AxisIndex {
         let m = |v: &Vec<f64>| -> HashMap<u64, u64> {
-            v.iter().enumerate().map(|(k, x)| (x.to_bits(), k as u64)).collect()
+            v.iter()
+                .enumerate()
+                .map(|(k, x)| (x.to_bits(), k as u64))
+                .collect()
         };
         let a = &g.axes;
         AxisIndex {
-            models: g.models.iter().enumerate().map(|(k, m)| (*m, k as u64)).collect(),
+            models: g
+                .models
+                .iter()
+                .enumerate()
+                .map(|(k, m)| (*m, k as u64))
+                .collect(),
             axes: [m(&a.p_over_pstar), m(&a.b_tilde), m(&a.delta_l), m(&a.i)],
             lens: [
                 a.p_over_pstar.len() as u64,
@@ -106,15 +118,15 @@ impl AxisIndex {
 
     fn index(&self, model: Model, c: [f64; 4]) -> Option<u64> {
         let mut idx = *self.models.get(&model)?;
-        for k in 0..4 {
-            idx = idx * self.lens[k] + *self.axes[k].get(&c[k].to_bits())?;
+        for ((axis, len), x) in self.axes.iter().zip(self.lens).zip(c) {
+            idx = idx * len + *axis.get(&x.to_bits())?;
         }
         Some(idx)
     }
 }
 
 /// How many points of `grid` already have a row under `out_dir`, and warnings about files
-/// that could not be read (see [`reconcile`]).
+/// that could not be read (rows count only when their id is this grid's id for that point).
 pub fn count_done(grid: &Grid, out_dir: &Path) -> (u64, Vec<String>) {
     let (_, n, w) = reconcile(grid, out_dir);
     (n, w)
@@ -144,7 +156,9 @@ pub(crate) fn reconcile(grid: &Grid, out_dir: &Path) -> (Bits, u64, Vec<String>)
             Ok(k) => {
                 for r in 0..k.point_id.len() {
                     let c = [k.p_over_pstar[r], k.b_tilde[r], k.delta_l[r], k.i[r]];
-                    let Some(idx) = ax.index(k.model[r], c) else { continue };
+                    let Some(idx) = ax.index(k.model[r], c) else {
+                        continue;
+                    };
                     let Some(p) = grid.point(idx) else { continue };
                     if grid.point_id(&p).0 == k.point_id[r] && done.set(idx) {
                         count += 1;
@@ -183,11 +197,26 @@ impl Coordinator {
     }
 
     /// Adds a sweep (or returns the existing one with the same grid text and output).
-    pub async fn submit(&self, req: pb::SubmitSweepRequest) -> Result<pb::SubmitSweepResponse, RpcError> {
-        let base = if req.base_dir.is_empty() { PathBuf::from(".") } else { PathBuf::from(&req.base_dir) };
-        let file = if req.grid_file.is_empty() { "<submitted grid>".to_string() } else { req.grid_file.clone() };
+    pub async fn submit(
+        &self,
+        req: pb::SubmitSweepRequest,
+    ) -> Result<pb::SubmitSweepResponse, RpcError> {
+        let base = if req.base_dir.is_empty() {
+            PathBuf::from(".")
+        } else {
+            PathBuf::from(&req.base_dir)
+        };
+        let file = if req.grid_file.is_empty() {
+            "<submitted grid>".to_string()
+        } else {
+            req.grid_file.clone()
+        };
         let grid = Grid::parse(&req.grid_yaml, &file, &base)?;
-        let limit = if req.max_points == 0 { DEFAULT_MAX_POINTS } else { req.max_points };
+        let limit = if req.max_points == 0 {
+            DEFAULT_MAX_POINTS
+        } else {
+            req.max_points
+        };
         grid.check_limit(limit)?;
         let out_dir = if !req.out_dir.is_empty() {
             PathBuf::from(&req.out_dir)
@@ -237,7 +266,11 @@ impl Coordinator {
             grid_yaml: grid.text.clone(),
             code_version: self.inner.cfg.code_version.clone(),
         };
-        let max_attempts = if req.max_attempts == 0 { self.inner.cfg.max_attempts } else { req.max_attempts };
+        let max_attempts = if req.max_attempts == 0 {
+            self.inner.cfg.max_attempts
+        } else {
+            req.max_attempts
+        };
         let resp = pb::SubmitSweepResponse {
             sweep_id: id.clone(),
             name: grid.name.clone(),
@@ -246,7 +279,16 @@ impl Coordinator {
             out_dir: out_dir.display().to_string(),
             warnings,
         };
-        let s = SweepState::new(id.clone(), grid, closure_rows, out_dir, meta, max_attempts, done, already);
+        let s = SweepState::new(
+            id.clone(),
+            grid,
+            closure_rows,
+            out_dir,
+            meta,
+            max_attempts,
+            done,
+            already,
+        );
         let mut st = self.lock();
         if !st.sweeps.iter().any(|x| x.id == id) {
             st.sweeps.push(s);
@@ -290,7 +332,9 @@ impl Coordinator {
         if s.buffer.is_empty() {
             return;
         }
-        let old = s.buffer_since.is_some_and(|t| t.elapsed() >= cfg.flush_interval);
+        let old = s
+            .buffer_since
+            .is_some_and(|t| t.elapsed() >= cfg.flush_interval);
         // The last results of a sweep are written at once rather than after the interval.
         let complete = s.done_count + s.exhausted_count == s.total;
         if !(force || old || complete || s.buffer.len() >= cfg.flush_rows) {
@@ -333,7 +377,11 @@ impl Coordinator {
         }
         let t0 = Instant::now();
         loop {
-            let busy = self.lock().sweeps.iter().any(|s| s.flushing > 0 || !s.buffer.is_empty());
+            let busy = self
+                .lock()
+                .sweeps
+                .iter()
+                .any(|s| s.flushing > 0 || !s.buffer.is_empty());
             if !busy || t0.elapsed() > deadline {
                 break;
             }
@@ -395,6 +443,12 @@ impl Coordinator {
             let k = (st.rr + j) % n;
             let s = &mut st.sweeps[k];
             if !s.has_work() {
+                continue;
+            }
+            // Back-pressure: while more than a few part files' worth of rows wait to be
+            // written, lease nothing, so memory stays bounded when the disk is slower than
+            // the workers.
+            if s.flushing + s.buffer.len() as u64 > 3 * cfg.flush_rows as u64 {
                 continue;
             }
             let cap = r.max_points.clamp(1, cfg.max_lease_points) as u64;
@@ -539,7 +593,10 @@ impl Coordinator {
         if done {
             st.leases.remove(&r.lease_id);
         }
-        Ok(pb::FailResponse { requeued, exhausted })
+        Ok(pb::FailResponse {
+            requeued,
+            exhausted,
+        })
     }
 
     fn get_sweep(&self, r: pb::GetSweepRequest) -> Result<pb::GetSweepResponse, Status> {
@@ -622,7 +679,10 @@ impl pb::sweep_server::Sweep for Coordinator {
         Coordinator::get_sweep(self, req.into_inner()).map(Response::new)
     }
 
-    async fn lease(&self, req: Request<pb::LeaseRequest>) -> Result<Response<pb::LeaseResponse>, Status> {
+    async fn lease(
+        &self,
+        req: Request<pb::LeaseRequest>,
+    ) -> Result<Response<pb::LeaseResponse>, Status> {
         Ok(Response::new(Coordinator::lease(self, req.into_inner())))
     }
 
@@ -630,7 +690,10 @@ impl pb::sweep_server::Sweep for Coordinator {
         &self,
         req: Request<pb::HeartbeatRequest>,
     ) -> Result<Response<pb::HeartbeatResponse>, Status> {
-        Ok(Response::new(Coordinator::heartbeat(self, req.into_inner())))
+        Ok(Response::new(Coordinator::heartbeat(
+            self,
+            req.into_inner(),
+        )))
     }
 
     async fn complete(
@@ -640,12 +703,21 @@ impl pb::sweep_server::Sweep for Coordinator {
         Coordinator::complete(self, req.into_inner()).map(Response::new)
     }
 
-    async fn fail(&self, req: Request<pb::FailRequest>) -> Result<Response<pb::FailResponse>, Status> {
+    async fn fail(
+        &self,
+        req: Request<pb::FailRequest>,
+    ) -> Result<Response<pb::FailResponse>, Status> {
         Coordinator::fail(self, req.into_inner()).map(Response::new)
     }
 
-    async fn status(&self, req: Request<pb::StatusRequest>) -> Result<Response<pb::StatusResponse>, Status> {
-        Ok(Response::new(Coordinator::status(self, &req.into_inner().sweep_id)))
+    async fn status(
+        &self,
+        req: Request<pb::StatusRequest>,
+    ) -> Result<Response<pb::StatusResponse>, Status> {
+        Ok(Response::new(Coordinator::status(
+            self,
+            &req.into_inner().sweep_id,
+        )))
     }
 }
 
@@ -663,7 +735,11 @@ pub struct Running {
 impl Running {
     /// The `http(s)://` URL of this coordinator.
     pub fn url(&self) -> String {
-        let scheme = if self.coordinator.inner.cfg.tls.is_some() { "https" } else { "http" };
+        let scheme = if self.coordinator.inner.cfg.tls.is_some() {
+            "https"
+        } else {
+            "http"
+        };
         format!("{scheme}://{}", self.addr)
     }
 
@@ -695,7 +771,10 @@ pub async fn serve(coordinator: Coordinator, addr: SocketAddr) -> Result<Running
     let inner = SweepServer::new(coordinator.clone())
         .max_decoding_message_size(MAX_MESSAGE_BYTES)
         .max_encoding_message_size(MAX_MESSAGE_BYTES);
-    let svc = tonic::service::interceptor::InterceptedService::new(inner, ServerAuth::new(cfg.token.clone()));
+    let svc = tonic::service::interceptor::InterceptedService::new(
+        inner,
+        ServerAuth::new(cfg.token.clone()),
+    );
     let mut builder = tonic::transport::Server::builder()
         .tcp_nodelay(true)
         .http2_keepalive_interval(Some(Duration::from_secs(10)))
@@ -705,10 +784,14 @@ pub async fn serve(coordinator: Coordinator, addr: SocketAddr) -> Result<Running
     }
     let (stop, stopped) = tokio::sync::oneshot::channel::<()>();
     let incoming = tokio_stream::wrappers::TcpListenerStream::new(listener);
-    let server = tokio::spawn(builder.add_service(svc).serve_with_incoming_shutdown(incoming, async {
-        let _ = stopped.await;
-    }));
-    let tick_every = (cfg.lease_ttl / 4).clamp(Duration::from_millis(10), Duration::from_millis(250));
+    let server = tokio::spawn(builder.add_service(svc).serve_with_incoming_shutdown(
+        incoming,
+        async {
+            let _ = stopped.await;
+        },
+    ));
+    let tick_every =
+        (cfg.lease_ttl / 4).clamp(Duration::from_millis(10), Duration::from_millis(250));
     let c2 = coordinator.clone();
     let ticker = tokio::spawn(async move {
         let mut iv = tokio::time::interval(tick_every);

@@ -105,13 +105,16 @@ impl RateMeter {
     }
     pub(crate) fn rate(&self) -> f64 {
         match (self.samples.front(), self.samples.back()) {
-            (Some(a), Some(b)) if b.0 > a.0 => (b.1 - a.1) as f64 / b.0.duration_since(a.0).as_secs_f64(),
+            (Some(a), Some(b)) if b.0 > a.0 => {
+                (b.1 - a.1) as f64 / b.0.duration_since(a.0).as_secs_f64()
+            }
             _ => 0.0,
         }
     }
 }
 
 impl SweepState {
+    #[allow(clippy::too_many_arguments)]
     pub(crate) fn new(
         id: String,
         grid: Arc<Grid>,
@@ -182,7 +185,9 @@ impl SweepState {
         };
         let mut full = false;
         while n < max && !full {
-            let Some((s, c)) = self.pending.pop_front() else { break };
+            let Some((s, c)) = self.pending.pop_front() else {
+                break;
+            };
             let mut k = 0;
             while k < c && n < max {
                 let i = s + k;
@@ -447,9 +452,11 @@ pub(crate) fn decode_results(b: &pb::ResultBatch) -> Result<Vec<(u64, PointResul
             steady: d.steady,
             pressure_pa: d.pressure_pa,
             diameter_m: d.diameter_m,
-            contact_fit: d
-                .has_contact_fit
-                .then_some((d.contact_alpha, d.contact_beta, d.contact_peak)),
+            contact_fit: d.has_contact_fit.then_some((
+                d.contact_alpha,
+                d.contact_beta,
+                d.contact_peak,
+            )),
         });
         out.push((
             b.index[k],
@@ -538,7 +545,16 @@ mod tests {
             grid_yaml: String::new(),
             code_version: String::new(),
         };
-        SweepState::new("id".into(), Arc::new(g), None, "out".into(), meta, max_attempts, Bits::new(total), 0)
+        SweepState::new(
+            "id".into(),
+            Arc::new(g),
+            None,
+            "out".into(),
+            meta,
+            max_attempts,
+            Bits::new(total),
+            0,
+        )
     }
 
     fn ok() -> PointResult {
@@ -589,9 +605,15 @@ mod tests {
         let _ = s.take(5, 1);
         assert!(s.fail_point(3, "panic"), "first failure re-queued");
         assert_eq!(s.take(5, 1), vec![(3, 1)]);
-        assert!(!s.fail_point(3, "panic"), "second failure exhausts a budget of 2");
+        assert!(
+            !s.fail_point(3, "panic"),
+            "second failure exhausts a budget of 2"
+        );
         assert_eq!((s.exhausted_count, s.failures.len()), (1, 1));
-        assert!(s.take(5, 1).is_empty(), "exhausted points are not leased again");
+        assert!(
+            s.take(5, 1).is_empty(),
+            "exhausted points are not leased again"
+        );
         // A late success still counts as the result.
         assert!(s.accept(3, ok(), Instant::now()));
         assert_eq!(s.exhausted_count, 0);
@@ -615,7 +637,13 @@ mod tests {
         let now = Instant::now();
         st.leases.insert(
             "L1".into(),
-            LeaseState { worker: "w".into(), sweep: 0, ranges: r, outstanding: 5, deadline: now },
+            LeaseState {
+                worker: "w".into(),
+                sweep: 0,
+                ranges: r,
+                outstanding: 5,
+                deadline: now,
+            },
         );
         assert_eq!(st.expire(now + Duration::from_millis(1)), 1);
         assert!(st.leases.is_empty());

@@ -108,7 +108,11 @@ async fn prepare(client: &mut Client, sweep_id: &str) -> Result<Arc<Prepared>, R
 
 /// Evaluates the points of a lease on `slots` threads. Returns results and the indices whose
 /// evaluation panicked.
-fn evaluate(prep: &Prepared, ranges: &[(u64, u64)], slots: usize) -> (Vec<(u64, PointResult)>, Vec<u64>) {
+fn evaluate(
+    prep: &Prepared,
+    ranges: &[(u64, u64)],
+    slots: usize,
+) -> (Vec<(u64, PointResult)>, Vec<u64>) {
     let points: Vec<Point> = ranges
         .iter()
         .flat_map(|&(s, c)| s..s + c)
@@ -125,7 +129,9 @@ fn evaluate(prep: &Prepared, ranges: &[(u64, u64)], slots: usize) -> (Vec<(u64, 
                     let mut out = Vec::with_capacity(ch.len());
                     let mut bad = Vec::new();
                     for p in ch {
-                        match std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| prep.eval.evaluate(p))) {
+                        match std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
+                            prep.eval.evaluate(p)
+                        })) {
                             Ok(r) => out.push((p.index, r)),
                             Err(_) => bad.push(p.index),
                         }
@@ -147,7 +153,10 @@ fn evaluate(prep: &Prepared, ranges: &[(u64, u64)], slots: usize) -> (Vec<(u64, 
 fn transient(s: &tonic::Status) -> bool {
     matches!(
         s.code(),
-        tonic::Code::Unavailable | tonic::Code::Unknown | tonic::Code::Cancelled | tonic::Code::DeadlineExceeded
+        tonic::Code::Unavailable
+            | tonic::Code::Unknown
+            | tonic::Code::Cancelled
+            | tonic::Code::DeadlineExceeded
     )
 }
 
@@ -170,7 +179,10 @@ where
     }
 }
 
-async fn register(client: &mut Client, cfg: &WorkerConfig) -> Result<pb::RegisterWorkerResponse, RpcError> {
+async fn register(
+    client: &mut Client,
+    cfg: &WorkerConfig,
+) -> Result<pb::RegisterWorkerResponse, RpcError> {
     let req = pb::RegisterWorkerRequest {
         hostname: cfg.hostname.clone(),
         slots: cfg.slots,
@@ -186,7 +198,10 @@ async fn register(client: &mut Client, cfg: &WorkerConfig) -> Result<pb::Registe
 
 /// Runs until the coordinator says it is shutting down or `stop` turns true. On `stop` the
 /// points in hand are handed back with `counts_against_budget = false` (worker leaving).
-pub async fn run_worker(cfg: WorkerConfig, mut stop: watch::Receiver<bool>) -> Result<WorkerStats, RpcError> {
+pub async fn run_worker(
+    cfg: WorkerConfig,
+    mut stop: watch::Receiver<bool>,
+) -> Result<WorkerStats, RpcError> {
     let t0 = Instant::now();
     let mut client = loop {
         match connect(&cfg.connect).await {
@@ -216,9 +231,17 @@ pub async fn run_worker(cfg: WorkerConfig, mut stop: watch::Receiver<bool>) -> R
                     _ = iv.tick() => {}
                     _ = stop.changed() => if *stop.borrow() { break },
                 }
-                let leases: Vec<String> = held.lock().map(|h| h.iter().cloned().collect()).unwrap_or_default();
+                let leases: Vec<String> = held
+                    .lock()
+                    .map(|h| h.iter().cloned().collect())
+                    .unwrap_or_default();
                 let worker_id = wid.lock().map(|w| w.clone()).unwrap_or_default();
-                let _ = c.heartbeat(pb::HeartbeatRequest { worker_id, lease_ids: leases }).await;
+                let _ = c
+                    .heartbeat(pb::HeartbeatRequest {
+                        worker_id,
+                        lease_ids: leases,
+                    })
+                    .await;
             }
         })
     };
@@ -295,7 +318,12 @@ pub async fn run_worker(cfg: WorkerConfig, mut stop: watch::Receiver<bool>) -> R
             r = job => Some(r),
             _ = stop.changed() => None,
         };
-        let indices = || ranges.iter().flat_map(|&(s, c)| s..s + c).collect::<Vec<u64>>();
+        let indices = || {
+            ranges
+                .iter()
+                .flat_map(|&(s, c)| s..s + c)
+                .collect::<Vec<u64>>()
+        };
         match outcome {
             None | Some(Err(_)) => {
                 // Stopping (or the evaluation thread died): hand the points back; this is

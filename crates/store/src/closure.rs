@@ -66,13 +66,19 @@ fn load_csv(path: &Path) -> Result<Vec<ClosureRow>, StoreError> {
             },
             k => err(path, "header", format!("{k:?}")),
         })?;
-    let header = r.headers().map_err(|e| err(path, "header", e.to_string()))?.clone();
+    let header = r
+        .headers()
+        .map_err(|e| err(path, "header", e.to_string()))?
+        .clone();
     let mut idx = [0usize; 6];
     for (k, c) in COLUMNS.iter().enumerate() {
-        idx[k] = header
-            .iter()
-            .position(|h| h == *c)
-            .ok_or_else(|| err(path, "header", format!("missing column `{c}` (need {})", COLUMNS.join(", "))))?;
+        idx[k] = header.iter().position(|h| h == *c).ok_or_else(|| {
+            err(
+                path,
+                "header",
+                format!("missing column `{c}` (need {})", COLUMNS.join(", ")),
+            )
+        })?;
     }
     let mut rows = Vec::new();
     for (n, rec) in r.records().enumerate() {
@@ -84,11 +90,19 @@ fn load_csv(path: &Path) -> Result<Vec<ClosureRow>, StoreError> {
             let s = rec
                 .get(idx[k])
                 .ok_or_else(|| err(path, format!("row {rowno}, column {c}"), "missing value"))?;
-            let x: f64 = s
-                .parse()
-                .map_err(|_| err(path, format!("row {rowno}, column {c}"), format!("{s:?} is not a number")))?;
+            let x: f64 = s.parse().map_err(|_| {
+                err(
+                    path,
+                    format!("row {rowno}, column {c}"),
+                    format!("{s:?} is not a number"),
+                )
+            })?;
             if !x.is_finite() {
-                return Err(err(path, format!("row {rowno}, column {c}"), format!("{s} is not finite")));
+                return Err(err(
+                    path,
+                    format!("row {rowno}, column {c}"),
+                    format!("{s} is not finite"),
+                ));
             }
             v[k] = x;
         }
@@ -99,7 +113,8 @@ fn load_csv(path: &Path) -> Result<Vec<ClosureRow>, StoreError> {
 
 fn load_parquet(path: &Path) -> Result<Vec<ClosureRow>, StoreError> {
     let f = std::fs::File::open(path).map_err(io(path, "opening a closure table"))?;
-    let b = ParquetRecordBatchReaderBuilder::try_new(f).map_err(|e| err(path, "file", e.to_string()))?;
+    let b = ParquetRecordBatchReaderBuilder::try_new(f)
+        .map_err(|e| err(path, "file", e.to_string()))?;
     let reader = b.build().map_err(|e| err(path, "file", e.to_string()))?;
     let mut rows = Vec::new();
     for batch in reader {
@@ -110,7 +125,11 @@ fn load_parquet(path: &Path) -> Result<Vec<ClosureRow>, StoreError> {
                 .column_by_name(c)
                 .ok_or_else(|| err(path, "schema", format!("missing column `{c}`")))?;
             if a.data_type() != &DataType::Float64 {
-                return Err(err(path, format!("column {c}"), format!("type {} is not Float64", a.data_type())));
+                return Err(err(
+                    path,
+                    format!("column {c}"),
+                    format!("type {} is not Float64", a.data_type()),
+                ));
             }
             cols.push(a.as_primitive::<Float64Type>().clone());
         }
@@ -119,7 +138,11 @@ fn load_parquet(path: &Path) -> Result<Vec<ClosureRow>, StoreError> {
             let mut v = [0f64; 6];
             for (k, c) in COLUMNS.iter().enumerate() {
                 if cols[k].is_null(j) || !cols[k].value(j).is_finite() {
-                    return Err(err(path, format!("row {rowno}, column {c}"), "null or not finite"));
+                    return Err(err(
+                        path,
+                        format!("row {rowno}, column {c}"),
+                        "null or not finite",
+                    ));
                 }
                 v[k] = cols[k].value(j);
             }

@@ -104,7 +104,14 @@ pub struct KeyColumns {
     pub i: Vec<f64>,
 }
 
-const KEY_COLS: [&str; 6] = ["point_id", "model", "P_over_Pstar", "b_tilde", "delta_L", "I"];
+const KEY_COLS: [&str; 6] = [
+    "point_id",
+    "model",
+    "P_over_Pstar",
+    "b_tilde",
+    "delta_L",
+    "I",
+];
 
 fn projected(
     path: &Path,
@@ -126,33 +133,49 @@ fn projected(
         .with_batch_size(65536)
         .build()
         .map_err(|e| corrupt(path, e))?;
-    reader
-        .map(|r| r.map_err(|e| corrupt(path, e)))
-        .collect()
+    reader.map(|r| r.map_err(|e| corrupt(path, e))).collect()
 }
 
-fn f64_col<'a>(path: &Path, batch: &'a RecordBatch, name: &str) -> Result<&'a arrow::array::Float64Array, StoreError> {
+fn f64_col<'a>(
+    path: &Path,
+    batch: &'a RecordBatch,
+    name: &str,
+) -> Result<&'a arrow::array::Float64Array, StoreError> {
     let c = batch
         .column_by_name(name)
         .ok_or_else(|| corrupt(path, format!("no column `{name}`")))?;
     if c.data_type() != &DataType::Float64 {
-        return Err(corrupt(path, format!("column `{name}` is {}, not Float64", c.data_type())));
+        return Err(corrupt(
+            path,
+            format!("column `{name}` is {}, not Float64", c.data_type()),
+        ));
     }
     Ok(c.as_primitive::<Float64Type>())
 }
 
-fn str_col<'a>(path: &Path, batch: &'a RecordBatch, name: &str) -> Result<&'a arrow::array::StringArray, StoreError> {
+fn str_col<'a>(
+    path: &Path,
+    batch: &'a RecordBatch,
+    name: &str,
+) -> Result<&'a arrow::array::StringArray, StoreError> {
     let c = batch
         .column_by_name(name)
         .ok_or_else(|| corrupt(path, format!("no column `{name}`")))?;
-    c.as_string_opt::<i32>()
-        .ok_or_else(|| corrupt(path, format!("column `{name}` is {}, not Utf8", c.data_type())))
+    c.as_string_opt::<i32>().ok_or_else(|| {
+        corrupt(
+            path,
+            format!("column `{name}` is {}, not Utf8", c.data_type()),
+        )
+    })
 }
 
 fn parse_id(path: &Path, row: usize, s: &str) -> Result<[u8; 16], StoreError> {
     let mut id = [0u8; 16];
     if s.len() != 32 || hex::decode_to_slice(s, &mut id).is_err() {
-        return Err(corrupt(path, format!("row {row}: `point_id` {s:?} is not 32 hex characters")));
+        return Err(corrupt(
+            path,
+            format!("row {row}: `point_id` {s:?} is not 32 hex characters"),
+        ));
     }
     Ok(id)
 }
@@ -179,7 +202,8 @@ pub fn read_keys(path: &Path) -> Result<KeyColumns, StoreError> {
             f64_col(path, batch, "delta_L")?,
             f64_col(path, batch, "I")?,
         ];
-        if ids.null_count() > 0 || models.null_count() > 0 || cs.iter().any(|c| c.null_count() > 0) {
+        if ids.null_count() > 0 || models.null_count() > 0 || cs.iter().any(|c| c.null_count() > 0)
+        {
             return Err(corrupt(path, "null in a non-nullable key column"));
         }
         for j in 0..batch.num_rows() {
@@ -230,8 +254,22 @@ pub struct StoredRow {
 pub fn read_rows(path: &Path) -> Result<(FileMeta, Vec<StoredRow>), StoreError> {
     let (b, meta) = open(path)?;
     let cols = [
-        "point_id", "sweep", "model", "P_over_Pstar", "b_tilde", "delta_L", "I", "mu_dry",
-        "mu_lub_inf", "mu", "phi", "mu_p_eff", "status", "error", "wall_time_s", "steps",
+        "point_id",
+        "sweep",
+        "model",
+        "P_over_Pstar",
+        "b_tilde",
+        "delta_L",
+        "I",
+        "mu_dry",
+        "mu_lub_inf",
+        "mu",
+        "phi",
+        "mu_p_eff",
+        "status",
+        "error",
+        "wall_time_s",
+        "steps",
     ];
     let batches = projected(path, b, &cols)?;
     let mut out = Vec::with_capacity(meta.rows as usize);

@@ -144,11 +144,14 @@ impl RowBuffer {
             .append_value(std::str::from_utf8(&hex).unwrap_or_default());
         self.sweep.append_value(sweep);
         self.model.append_value(p.model.name());
-        for (b, x) in self
-            .coords
-            .iter_mut()
-            .zip([p.p_over_pstar, p.b_tilde, p.delta_l, p.i, mu_dry, mu_lub_inf])
-        {
+        for (b, x) in self.coords.iter_mut().zip([
+            p.p_over_pstar,
+            p.b_tilde,
+            p.delta_l,
+            p.i,
+            mu_dry,
+            mu_lub_inf,
+        ]) {
             b.append_value(x);
         }
         let keep = r.status != Status::Failed;
@@ -161,10 +164,10 @@ impl RowBuffer {
         self.wall.append_value(r.wall_time_s);
         match &r.dem {
             Some(d) => {
-                for (b, x) in self
-                    .dem_f
-                    .iter_mut()
-                    .zip([d.mu_stderr, d.phi_stderr, d.i_measured, d.strain])
+                for (b, x) in
+                    self.dem_f
+                        .iter_mut()
+                        .zip([d.mu_stderr, d.phi_stderr, d.i_measured, d.strain])
                 {
                     b.append_option(x.is_finite().then_some(x));
                 }
@@ -175,13 +178,11 @@ impl RowBuffer {
                     Some((a, b, p)) => (Some(a), Some(b), Some(p)),
                     None => (None, None, None),
                 };
-                for (b, x) in self.dem_g.iter_mut().zip([
-                    Some(d.pressure_pa),
-                    Some(d.diameter_m),
-                    a,
-                    be,
-                    pk,
-                ]) {
+                for (b, x) in
+                    self.dem_g
+                        .iter_mut()
+                        .zip([Some(d.pressure_pa), Some(d.diameter_m), a, be, pk])
+                {
                     b.append_option(x);
                 }
             }
@@ -273,7 +274,8 @@ pub fn write_part(out_dir: &Path, meta: &PartMeta, rows: RowBuffer) -> Result<Pa
         ]))
         .build();
     let file = File::create(&tmp).map_err(io(&tmp, "creating a staged part file"))?;
-    let mut w = ArrowWriter::try_new(file, schema(), Some(props)).map_err(|e| werr(e.to_string()))?;
+    let mut w =
+        ArrowWriter::try_new(file, schema(), Some(props)).map_err(|e| werr(e.to_string()))?;
     w.write(&batch).map_err(|e| werr(e.to_string()))?;
     w.finish().map_err(|e| werr(e.to_string()))?;
     let file = w.inner_mut();

@@ -36,8 +36,16 @@ fn schema_has_the_contract_columns_in_order() {
     let want = "point_id sweep model P_over_Pstar b_tilde delta_L I mu_dry mu_lub_inf mu phi mu_p_eff status error wall_time_s mu_stderr phi_stderr I_measured strain steps n_particles steady pressure_Pa diameter_m contact_alpha contact_beta contact_peak";
     assert_eq!(names.join(" "), want);
     let sc = schema();
-    let nullable: Vec<&str> = sc.fields().iter().filter(|f| !f.is_nullable()).map(|f| f.name().as_str()).collect();
-    assert_eq!(nullable.join(" "), "point_id sweep model P_over_Pstar b_tilde delta_L I mu_dry mu_lub_inf status wall_time_s");
+    let nullable: Vec<&str> = sc
+        .fields()
+        .iter()
+        .filter(|f| !f.is_nullable())
+        .map(|f| f.name().as_str())
+        .collect();
+    assert_eq!(
+        nullable.join(" "),
+        "point_id sweep model P_over_Pstar b_tilde delta_L I mu_dry mu_lub_inf status wall_time_s"
+    );
 }
 
 #[test]
@@ -54,7 +62,11 @@ fn round_trip_with_metadata_and_atomic_publication() {
             r.mu = Some(9.0); // a failed row never shows numbers
         }
         if p.model == sweep_grid::Model::Dem {
-            r.status = if k == 5 { Status::NotSteady } else { Status::Ok };
+            r.status = if k == 5 {
+                Status::NotSteady
+            } else {
+                Status::Ok
+            };
             r.dem = Some(DemExtra {
                 mu_stderr: 0.01,
                 phi_stderr: 0.002,
@@ -82,19 +94,37 @@ fn round_trip_with_metadata_and_atomic_publication() {
     assert_eq!(list_parts(&out).unwrap(), vec![path.clone()]);
 
     let m = read_file_meta(&path).unwrap();
-    assert_eq!((m.schema_version.as_str(), m.grid_name.as_str(), m.code_version.as_str(), m.rows), ("1", "s", "test", 8));
+    assert_eq!(
+        (
+            m.schema_version.as_str(),
+            m.grid_name.as_str(),
+            m.code_version.as_str(),
+            m.rows
+        ),
+        ("1", "s", "test", 8)
+    );
     assert_eq!(m.grid_yaml, GRID);
 
     let k = read_keys(&path).unwrap();
     assert_eq!(k.point_id.len(), 8);
     for (j, p) in pts.iter().enumerate() {
         assert_eq!(k.point_id[j], g.point_id(p).0);
-        assert_eq!((k.model[j], k.b_tilde[j], k.i[j]), (p.model, p.b_tilde, p.i));
+        assert_eq!(
+            (k.model[j], k.b_tilde[j], k.i[j]),
+            (p.model, p.b_tilde, p.i)
+        );
     }
     let (_, rows) = read_rows(&path).unwrap();
     assert_eq!(rows[0].mu, Some(0.0));
     assert_eq!(rows[2].mu, Some(0.2));
-    assert_eq!((rows[1].status.as_str(), rows[1].mu, rows[1].error.as_deref()), ("failed", None, Some("bad point")));
+    assert_eq!(
+        (
+            rows[1].status.as_str(),
+            rows[1].mu,
+            rows[1].error.as_deref()
+        ),
+        ("failed", None, Some("bad point"))
+    );
     assert_eq!(rows[1].wall_time_s, 0.5);
     assert_eq!(rows[0].steps, None);
     assert_eq!(rows[4].steps, Some(12345));
@@ -109,7 +139,13 @@ fn corrupt_and_foreign_files_are_named() {
     std::fs::write(&bad, b"not parquet at all").unwrap();
     let e = read_keys(&bad).unwrap_err();
     assert!(matches!(e, StoreError::Corrupt { .. }));
-    assert!(e.to_string().starts_with(&format!("{}: corrupt or unreadable results file", bad.display())), "{e}");
+    assert!(
+        e.to_string().starts_with(&format!(
+            "{}: corrupt or unreadable results file",
+            bad.display()
+        )),
+        "{e}"
+    );
     // A truncated real file.
     let g = Grid::parse(GRID, "s.yaml", Path::new(".")).unwrap();
     let mut buf = RowBuffer::default();
@@ -118,7 +154,10 @@ fn corrupt_and_foreign_files_are_named() {
     let good = write_part(&dir.path().join("d"), &meta(), buf).unwrap();
     let bytes = std::fs::read(&good).unwrap();
     std::fs::write(&good, &bytes[..bytes.len() / 2]).unwrap();
-    assert!(read_keys(&good).unwrap_err().to_string().contains("corrupt or unreadable"));
+    assert!(read_keys(&good)
+        .unwrap_err()
+        .to_string()
+        .contains("corrupt or unreadable"));
     // Hidden files and other extensions are not parts; a missing directory has none.
     std::fs::write(dir.path().join(".x.parquet"), b"").unwrap();
     std::fs::write(dir.path().join("x.parquet.tmp"), b"").unwrap();
@@ -137,17 +176,31 @@ fn closure_tables_from_csv_and_their_errors() {
     .unwrap();
     let rows = load_closure_table(&p).unwrap();
     assert_eq!(rows.len(), 3);
-    assert_eq!((rows[1].mu_p, rows[1].mu_c, rows[1].i0, rows[1].phi_m), (0.1, 0.25, 0.3, 0.48));
+    assert_eq!(
+        (rows[1].mu_p, rows[1].mu_c, rows[1].i0, rows[1].phi_m),
+        (0.1, 0.25, 0.3, 0.48)
+    );
     let bad = |text: &str, want: &str| {
         std::fs::write(&p, text).unwrap();
         let e = load_closure_table(&p).unwrap_err().to_string();
         assert!(e.contains(want), "{e} lacks {want}");
         assert!(e.starts_with(&p.display().to_string()), "{e}");
     };
-    bad("mu_p,mu_c,mu_d,I0,phi_c\n0,1,1,1,1\n", "header: missing column `phi_m`");
-    bad("mu_p,mu_c,mu_d,I0,phi_c,phi_m\n0,0.1,0.5,0.3,0.6,0.5\n0.5,abc,0.5,0.3,0.6,0.5\n", "row 3, column mu_c: \"abc\" is not a number");
-    bad("mu_p,mu_c,mu_d,I0,phi_c,phi_m\n0,0.1,0.5,0.3,NaN,0.5\n", "row 2, column phi_c: NaN is not finite");
+    bad(
+        "mu_p,mu_c,mu_d,I0,phi_c\n0,1,1,1,1\n",
+        "header: missing column `phi_m`",
+    );
+    bad(
+        "mu_p,mu_c,mu_d,I0,phi_c,phi_m\n0,0.1,0.5,0.3,0.6,0.5\n0.5,abc,0.5,0.3,0.6,0.5\n",
+        "row 3, column mu_c: \"abc\" is not a number",
+    );
+    bad(
+        "mu_p,mu_c,mu_d,I0,phi_c,phi_m\n0,0.1,0.5,0.3,NaN,0.5\n",
+        "row 2, column phi_c: NaN is not finite",
+    );
     bad("mu_p,mu_c,mu_d,I0,phi_c,phi_m\n", "table: no rows");
-    let e = load_closure_table(&dir.path().join("missing.csv")).unwrap_err().to_string();
+    let e = load_closure_table(&dir.path().join("missing.csv"))
+        .unwrap_err()
+        .to_string();
     assert!(e.contains("missing.csv"), "{e}");
 }

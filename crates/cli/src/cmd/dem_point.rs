@@ -61,12 +61,18 @@ pub struct DemPointArgs {
 fn parse_friction(a: &DemPointArgs) -> anyhow::Result<FrictionModel> {
     let f = a.friction.trim();
     if let Some(v) = f.strip_prefix("constant:") {
-        let mu: f64 = v.parse().with_context(|| format!("--friction: `{v}` is not a number"))?;
+        let mu: f64 = v
+            .parse()
+            .with_context(|| format!("--friction: `{v}` is not a number"))?;
         return Ok(FrictionModel::Constant(mu));
     }
     if f == "coated" {
         let law = sweep_physics::FrictionLaw::model(a.delta_l).context("--delta-l")?;
-        return Ok(FrictionModel::Coated { law, p_over_pstar: a.p_over_pstar, b_tilde: a.b_tilde });
+        return Ok(FrictionModel::Coated {
+            law,
+            p_over_pstar: a.p_over_pstar,
+            b_tilde: a.b_tilde,
+        });
     }
     bail!("--friction must be `constant:<mu_p>` or `coated`, got `{f}`")
 }
@@ -91,7 +97,9 @@ pub fn run(a: DemPointArgs) -> anyhow::Result<ExitCode> {
     };
     let packing = compact(&cfg).context("compaction")?;
     let m = shear(&cfg, &packing).context("shear")?;
-    let fit = m.contact_fit.map(|f| serde_json::json!({"alpha": f.alpha, "beta": f.beta, "peak": f.peak}));
+    let fit = m
+        .contact_fit
+        .map(|f| serde_json::json!({"alpha": f.alpha, "beta": f.beta, "peak": f.peak}));
     let line = serde_json::json!({
         "pressure_pa": a.pressure_pa,
         "inertial_number": a.inertial_number,

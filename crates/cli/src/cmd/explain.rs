@@ -48,18 +48,30 @@ pub fn run(args: ExplainArgs) -> anyhow::Result<ExitCode> {
                 continue;
             }
         };
-        let Some(r) = keys.point_id.iter().position(|x| *x == id.0) else { continue };
+        let Some(r) = keys.point_id.iter().position(|x| *x == id.0) else {
+            continue;
+        };
         let meta = sweep_store::read_file_meta(&f)?;
         let (model, c) = (
             keys.model[r],
-            [keys.p_over_pstar[r], keys.b_tilde[r], keys.delta_l[r], keys.i[r]],
+            [
+                keys.p_over_pstar[r],
+                keys.b_tilde[r],
+                keys.delta_l[r],
+                keys.i[r],
+            ],
         );
         let file_label = format!("{} (metadata sweep.grid_yaml)", f.display());
         let rebuilt = Grid::parse(&meta.grid_yaml, &file_label, std::path::Path::new("."))
             .context("rebuilding the grid stored in the results file")?;
         let point = rebuilt
             .find(model, c[0], c[1], c[2], c[3])
-            .with_context(|| format!("{}: the row's coordinates are not on the stored grid", f.display()))?;
+            .with_context(|| {
+                format!(
+                    "{}: the row's coordinates are not on the stored grid",
+                    f.display()
+                )
+            })?;
         let canon = rebuilt.canonical(&point);
         let mut v = serde_json::to_value(&canon)?;
         v["verified"] = serde_json::json!(canon.point_id == id.to_hex());
@@ -67,7 +79,11 @@ pub fn run(args: ExplainArgs) -> anyhow::Result<ExitCode> {
         v["sweep"] = serde_json::json!(meta.grid_name);
         v["code_version"] = serde_json::json!(meta.code_version);
         println!("{}", serde_json::to_string_pretty(&v)?);
-        return Ok(if canon.point_id == id.to_hex() { ExitCode::SUCCESS } else { ExitCode::FAILURE });
+        return Ok(if canon.point_id == id.to_hex() {
+            ExitCode::SUCCESS
+        } else {
+            ExitCode::FAILURE
+        });
     }
     bail!("point {id} has no row under {}", args.out.display())
 }

@@ -71,7 +71,10 @@ pub fn run(args: StatusArgs) -> anyhow::Result<ExitCode> {
                     "leases": w.leases, "completed": w.completed, "last_seen_ms_ago": w.last_seen_ms_ago})
             })
             .collect();
-        println!("{}", serde_json::json!({"sweeps": sweeps, "workers": workers}));
+        println!(
+            "{}",
+            serde_json::json!({"sweeps": sweeps, "workers": workers})
+        );
         return Ok(ExitCode::SUCCESS);
     }
     if st.sweeps.is_empty() {
@@ -97,7 +100,10 @@ pub fn run(args: StatusArgs) -> anyhow::Result<ExitCode> {
             println!("  {} leases lost and re-queued", s.lost_leases);
         }
         for f in s.failures.iter().take(20) {
-            println!("  failed {} (index {}, {} attempts): {}", f.point_id, f.index, f.attempts, f.reason);
+            println!(
+                "  failed {} (index {}, {} attempts): {}",
+                f.point_id, f.index, f.attempts, f.reason
+            );
         }
     }
     for w in &st.workers {

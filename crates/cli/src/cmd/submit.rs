@@ -81,13 +81,21 @@ pub fn run(args: SubmitArgs) -> anyhow::Result<ExitCode> {
         ),
     };
     let grid_yaml = grid.text.clone();
-    let base_dir = std::path::absolute(args.grid.parent().filter(|p| !p.as_os_str().is_empty()).unwrap_or(std::path::Path::new(".")))
-        .context("resolving the grid's directory")?;
+    let base_dir = std::path::absolute(
+        args.grid
+            .parent()
+            .filter(|p| !p.as_os_str().is_empty())
+            .unwrap_or(std::path::Path::new(".")),
+    )
+    .context("resolving the grid's directory")?;
     let req = pb::SubmitSweepRequest {
         grid_yaml,
         grid_file: args.grid.display().to_string(),
         base_dir: base_dir.display().to_string(),
-        out_dir: std::path::absolute(&out).unwrap_or(out.clone()).display().to_string(),
+        out_dir: std::path::absolute(&out)
+            .unwrap_or(out.clone())
+            .display()
+            .to_string(),
         max_points: args.max_points,
         max_attempts: args.max_attempts,
     };
@@ -121,7 +129,11 @@ async fn embedded(req: pb::SubmitSweepRequest, args: &SubmitArgs) -> anyhow::Res
     let url = running.url();
     let n = args
         .workers
-        .unwrap_or_else(|| std::thread::available_parallelism().map(|n| n.get()).unwrap_or(1))
+        .unwrap_or_else(|| {
+            std::thread::available_parallelism()
+                .map(|n| n.get())
+                .unwrap_or(1)
+        })
         .max(1);
     let (stop_tx, stop_rx) = tokio::sync::watch::channel(false);
     let mut workers = Vec::with_capacity(n);
@@ -150,7 +162,10 @@ async fn embedded(req: pb::SubmitSweepRequest, args: &SubmitArgs) -> anyhow::Res
                 }
             }
             running.shutdown().await;
-            anyhow::bail!("all local workers stopped before the sweep finished: {}", msgs.join("; "));
+            anyhow::bail!(
+                "all local workers stopped before the sweep finished: {}",
+                msgs.join("; ")
+            );
         }
         tokio::select! {
             _ = tokio::time::sleep(Duration::from_millis(100)) => {}
@@ -181,7 +196,11 @@ async fn remote(
     let mut client = sweep_rpc::client::connect(&opts)
         .await
         .with_context(|| format!("connecting to the coordinator at {}", opts.url))?;
-    let sub = client.submit_sweep(req.clone()).await.map_err(sweep_rpc::RpcError::from)?.into_inner();
+    let sub = client
+        .submit_sweep(req.clone())
+        .await
+        .map_err(sweep_rpc::RpcError::from)?
+        .into_inner();
     for w in &sub.warnings {
         eprintln!("warning: {w}");
     }
@@ -215,7 +234,11 @@ async fn remote(
                 None => {
                     // A restarted coordinator does not know the sweep: submit it again (the
                     // results on disk are reconciled, so nothing done is recomputed).
-                    let sub = client.submit_sweep(req.clone()).await.map_err(sweep_rpc::RpcError::from)?.into_inner();
+                    let sub = client
+                        .submit_sweep(req.clone())
+                        .await
+                        .map_err(sweep_rpc::RpcError::from)?
+                        .into_inner();
                     sweep_id = sub.sweep_id;
                 }
             },
@@ -296,7 +319,11 @@ impl Progress {
     pub(crate) fn update(&mut self, s: &pb::SweepStatus) {
         if let Some(b) = &self.bar {
             b.set_position(s.done);
-            let failed = if s.failed > 0 { format!(", {} failed", s.failed) } else { String::new() };
+            let failed = if s.failed > 0 {
+                format!(", {} failed", s.failed)
+            } else {
+                String::new()
+            };
             b.set_message(format!("{:.0} points/s{failed}", s.rate));
         }
     }
@@ -326,17 +353,30 @@ pub(crate) fn summary(s: &pb::SweepStatus, elapsed: Duration, interrupted: bool)
         s.out_dir
     );
     if s.not_steady > 0 {
-        eprintln!("  {} DEM points did not reach a steady state (status not_steady)", s.not_steady);
+        eprintln!(
+            "  {} DEM points did not reach a steady state (status not_steady)",
+            s.not_steady
+        );
     }
     if s.lost_leases > 0 {
-        eprintln!("  {} leases were lost (worker gone) and their points re-leased", s.lost_leases);
+        eprintln!(
+            "  {} leases were lost (worker gone) and their points re-leased",
+            s.lost_leases
+        );
     }
     if !s.write_error.is_empty() {
         eprintln!("  last write error: {}", s.write_error);
     }
     for f in s.failures.iter().take(10) {
-        let kind = if f.recorded { "row status failed" } else { "no result: attempts exhausted" };
-        eprintln!("  failed {} (index {}, {} attempts, {kind}): {}", f.point_id, f.index, f.attempts, f.reason);
+        let kind = if f.recorded {
+            "row status failed"
+        } else {
+            "no result: attempts exhausted"
+        };
+        eprintln!(
+            "  failed {} (index {}, {} attempts, {kind}): {}",
+            f.point_id, f.index, f.attempts, f.reason
+        );
     }
     if s.failures.len() > 10 {
         eprintln!("  ... and {} more", s.failed.saturating_sub(10));
@@ -349,7 +389,10 @@ pub(crate) fn summary(s: &pb::SweepStatus, elapsed: Duration, interrupted: bool)
         ExitCode::SUCCESS
     } else {
         if s.done < s.total {
-            eprintln!("{} points have no result; run the same command again to retry them", s.total - s.done);
+            eprintln!(
+                "{} points have no result; run the same command again to retry them",
+                s.total - s.done
+            );
         }
         ExitCode::FAILURE
     }

@@ -40,7 +40,11 @@ pub fn run(args: WorkerArgs) -> anyhow::Result<ExitCode> {
     cfg.connect.tls_ca = args.tls_ca.clone();
     cfg.slots = args
         .slots
-        .unwrap_or_else(|| std::thread::available_parallelism().map(|n| n.get() as u32).unwrap_or(1))
+        .unwrap_or_else(|| {
+            std::thread::available_parallelism()
+                .map(|n| n.get() as u32)
+                .unwrap_or(1)
+        })
         .max(1);
     cfg.connect_patience = Duration::from_secs(args.patience_s);
     cfg.hold = Duration::from_millis(args.hold_ms);
