@@ -3,7 +3,10 @@
 use sweep_dem::shear::{compact, shear, FrictionModel, ShearConfig};
 
 fn main() {
-    let a: Vec<f64> = std::env::args().skip(1).filter_map(|s| s.parse().ok()).collect();
+    let a: Vec<f64> = std::env::args()
+        .skip(1)
+        .filter_map(|s| s.parse().ok())
+        .collect();
     let (mu_p, i, budget, threads) = (a[0], a[1], a[2], a.get(3).copied().unwrap_or(1.0) as usize);
     let cfg = ShearConfig {
         friction: FrictionModel::Constant(mu_p),

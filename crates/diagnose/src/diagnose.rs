@@ -526,10 +526,22 @@ pub fn run(pb: &dyn Problem, locate: Locator<'_>, profile: bool) -> Result<Diagn
             .iter()
             .map(|&m| format!("{}: {}", cands[m].name, cands[m].reveal))
             .collect();
+        let misfit = chi2_sf(d.chi2_before, d.dof_before as f64) < 0.01;
+        let quality = if misfit {
+            format!(
+                "the base model misfits beyond the noise (chi2/dof {:.3}; see the mismatch table) but no mechanism of the library explains it",
+                d.chi2_dof_before
+            )
+        } else {
+            format!(
+                "the base model is adequate within the noise (chi2/dof {:.3})",
+                d.chi2_dof_before
+            )
+        };
         d.statement = format!(
-            "none: no mechanism passes the likelihood-ratio test (alpha {:.3e} each), improves the held-out error and is physically plausible; the base model is adequate within the noise (chi2/dof {:.3}). An effect outside the sampled range would show in: {}.",
+            "none: no mechanism passes the likelihood-ratio test (alpha {:.3e} each), improves the held-out error and is physically plausible; {}. An effect outside the sampled range would show in: {}.",
             alpha,
-            d.chi2_dof_before,
+            quality,
             reveal.join("; ")
         );
     }

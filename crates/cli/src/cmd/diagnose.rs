@@ -52,18 +52,34 @@ pub fn run(args: DiagnoseArgs) -> anyhow::Result<ExitCode> {
                     anyhow::bail!("--model {other}: expected meanfield, meanfield_ext or an existing atlas directory");
                 }
             };
-            let (pb, d) = sweep_diagnose::rheo::diagnose_rheology(r.points.clone(), kind, args.delta_l, !args.wald)
-                .with_context(|| format!("diagnosing {source}"))?;
-            let figs = if args.report.is_some() { pb.figures(&d)? } else { Vec::new() };
+            let (pb, d) = sweep_diagnose::rheo::diagnose_rheology(
+                r.points.clone(),
+                kind,
+                args.delta_l,
+                !args.wald,
+            )
+            .with_context(|| format!("diagnosing {source}"))?;
+            let figs = if args.report.is_some() {
+                pb.figures(&d)?
+            } else {
+                Vec::new()
+            };
             (d, r.errors, r.skipped, figs)
         }
         Recordings::Tribology(t) => {
             if args.model != "meanfield" {
-                eprintln!("note: four-ball recordings are diagnosed against eq. (8); --model {} ignored", args.model);
+                eprintln!(
+                    "note: four-ball recordings are diagnosed against eq. (8); --model {} ignored",
+                    args.model
+                );
             }
             let (pb, d) = sweep_diagnose::tribo::diagnose_tribology(t.points.clone(), !args.wald)
                 .with_context(|| format!("diagnosing {source}"))?;
-            let figs = if args.report.is_some() { pb.figures(&d)? } else { Vec::new() };
+            let figs = if args.report.is_some() {
+                pb.figures(&d)?
+            } else {
+                Vec::new()
+            };
             (d, t.errors, t.skipped, figs)
         }
     };
@@ -80,7 +96,8 @@ pub fn run(args: DiagnoseArgs) -> anyhow::Result<ExitCode> {
         if let Some(dir) = path.parent().filter(|d| !d.as_os_str().is_empty()) {
             std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
         }
-        std::fs::write(path, serde_json::to_string_pretty(&v)? + "\n").with_context(|| format!("writing {}", path.display()))?;
+        std::fs::write(path, serde_json::to_string_pretty(&v)? + "\n")
+            .with_context(|| format!("writing {}", path.display()))?;
     }
     Ok(ExitCode::SUCCESS)
 }

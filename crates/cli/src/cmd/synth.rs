@@ -32,23 +32,51 @@ pub struct SynthArgs {
 pub fn run(args: SynthArgs) -> anyhow::Result<ExitCode> {
     match args.kind.as_str() {
         "rheology" => {
-            let x = args.strength.or_else(|| Hidden::documented_strength(&args.mechanism)).unwrap_or(0.0);
-            let hidden = Hidden::from_name(&args.mechanism, x)
-                .ok_or_else(|| anyhow::anyhow!("--mechanism {}: unknown rheology mechanism", args.mechanism))?;
+            let x = args
+                .strength
+                .or_else(|| Hidden::documented_strength(&args.mechanism))
+                .unwrap_or(0.0);
+            let hidden = Hidden::from_name(&args.mechanism, x).ok_or_else(|| {
+                anyhow::anyhow!("--mechanism {}: unknown rheology mechanism", args.mechanism)
+            })?;
             if !(x.is_finite() && x >= 0.0) {
                 anyhow::bail!("--strength {x}: must be finite and >= 0");
             }
-            let pts = truth::synth_rheology(hidden, &TruthMaterial::default(), &Campaign::default(), args.seed);
+            let pts = truth::synth_rheology(
+                hidden,
+                &TruthMaterial::default(),
+                &Campaign::default(),
+                args.seed,
+            );
             recordings::write_rheo(&args.out, &pts, !args.no_errors)?;
-            println!("wrote {} flow-curve points ({} x = {x}, seed {}) to {}", pts.len(), hidden.name(), args.seed, args.out.display());
+            println!(
+                "wrote {} flow-curve points ({} x = {x}, seed {}) to {}",
+                pts.len(),
+                hidden.name(),
+                args.seed,
+                args.out.display()
+            );
         }
         "tribology" => {
-            let x = args.strength.or_else(|| TriboHidden::documented_strength(&args.mechanism)).unwrap_or(0.0);
-            let hidden = TriboHidden::from_name(&args.mechanism, x)
-                .ok_or_else(|| anyhow::anyhow!("--mechanism {}: unknown tribology mechanism", args.mechanism))?;
+            let x = args
+                .strength
+                .or_else(|| TriboHidden::documented_strength(&args.mechanism))
+                .unwrap_or(0.0);
+            let hidden = TriboHidden::from_name(&args.mechanism, x).ok_or_else(|| {
+                anyhow::anyhow!(
+                    "--mechanism {}: unknown tribology mechanism",
+                    args.mechanism
+                )
+            })?;
             let pts = truth::synth_tribology(hidden, &TriboMaterial::default(), args.seed);
             recordings::write_tribo(&args.out, &pts, !args.no_errors)?;
-            println!("wrote {} four-ball points ({} x = {x}, seed {}) to {}", pts.len(), hidden.name(), args.seed, args.out.display());
+            println!(
+                "wrote {} four-ball points ({} x = {x}, seed {}) to {}",
+                pts.len(),
+                hidden.name(),
+                args.seed,
+                args.out.display()
+            );
         }
         other => anyhow::bail!("--kind {other}: expected rheology or tribology"),
     }
