@@ -8,7 +8,6 @@
 //! `sweep_models::Evaluator`, so for deterministic models the values are bit-identical to the
 //! gRPC path's.
 
-use std::collections::HashMap;
 use std::path::{Path, PathBuf};
 
 use sweep_grid::{Grid, Model, DEFAULT_MAX_POINTS};
@@ -120,7 +119,11 @@ impl Backend for GridBackend {
         let base = std::path::absolute(&base).unwrap_or(base);
         let setup = encode_setup(&grid.file, &base, &grid.text);
         let job = GridJob::build(grid)?;
-        let (done, already, warnings) = reconcile(&job.grid, &out)?;
+        let sweep_store::Reconciled {
+            done,
+            count: already,
+            warnings,
+        } = reconcile(&job.grid, &out)?;
         for w in warnings {
             eprintln!("sweep mpi: warning: {w}");
         }
@@ -150,96 +153,15 @@ impl Backend for GridBackend {
     }
 }
 
-/// A fixed-size bit set over grid indices (1.25 MB for 10⁷ points).
-pub struct Bits(Vec<u64>);
-
-impl Bits {
-    fn new(n: u64) -> Bits {
-        Bits(vec![0; n.div_ceil(64) as usize])
-    }
-    /// Whether `i` is set.
-    pub fn get(&self, i: u64) -> bool {
-        self.0
-            .get((i / 64) as usize)
-            .is_some_and(|w| w & (1 << (i % 64)) != 0)
-    }
-    /// Set `i`; true if it was not set.
-    fn set(&mut self, i: u64) -> bool {
-        let w = &mut self.0[(i / 64) as usize];
-        let m = 1u64 << (i % 64);
-        let fresh = *w & m == 0;
-        *w |= m;
-        fresh
-    }
-}
-
-/// Which points of `grid` already have a row under `out`: a row counts only when its id is the
-/// id this grid gives the point at its coordinates. Unreadable part files are reported and
-/// their points computed again (the same rule as the coordinator's reconciliation).
-pub fn reconcile(grid: &Grid, out: &Path) -> Result<(Bits, u64, Vec<String>), Error> {
-    let mut done = Bits::new(grid.len());
-    let mut count = 0;
-    let mut warnings = Vec::new();
-    let files = sweep_store::list_parts(out).map_err(|e| Error::Store {
+/// Which points of `grid` already have a row under `out`: the rule is
+/// [`sweep_store::reconcile`], shared with the coordinator (a row counts only when its id is the
+/// id this grid gives the point at its coordinates; unreadable part files are reported and
+/// their points computed again). A directory that cannot be listed is an error here.
+pub fn reconcile(grid: &Grid, out: &Path) -> Result<sweep_store::Reconciled, Error> {
+    sweep_store::reconcile(grid, out).map_err(|e| Error::Store {
         path: out.to_path_buf(),
         detail: e.to_string(),
-    })?;
-    if files.is_empty() {
-        return Ok((done, 0, warnings));
-    }
-    // Coordinate → position on each axis, by bits (ids hash bits, so matching is by bits too).
-    let axis = |v: &[f64]| -> HashMap<u64, u64> {
-        v.iter()
-            .enumerate()
-            .map(|(k, x)| (x.to_bits(), k as u64))
-            .collect()
-    };
-    let a = &grid.axes;
-    let maps = [
-        axis(&a.p_over_pstar),
-        axis(&a.b_tilde),
-        axis(&a.delta_l),
-        axis(&a.i),
-    ];
-    let lens = [
-        a.p_over_pstar.len() as u64,
-        a.b_tilde.len() as u64,
-        a.delta_l.len() as u64,
-        a.i.len() as u64,
-    ];
-    let models: HashMap<Model, u64> = grid
-        .models
-        .iter()
-        .enumerate()
-        .map(|(k, m)| (*m, k as u64))
-        .collect();
-    for f in files {
-        let k = match sweep_store::read_keys(&f) {
-            Ok(k) => k,
-            Err(e) => {
-                warnings.push(format!("{e}; its points are treated as missing"));
-                continue;
-            }
-        };
-        'rows: for r in 0..k.point_id.len() {
-            let Some(&m) = models.get(&k.model[r]) else {
-                continue;
-            };
-            let c = [k.p_over_pstar[r], k.b_tilde[r], k.delta_l[r], k.i[r]];
-            let mut idx = m;
-            for d in 0..4 {
-                let Some(&pos) = maps[d].get(&c[d].to_bits()) else {
-                    continue 'rows;
-                };
-                idx = idx * lens[d] + pos;
-            }
-            let Some(p) = grid.point(idx) else { continue };
-            if grid.point_id(&p).0 == k.point_id[r] && done.set(idx) {
-                count += 1;
-            }
-        }
-    }
-    Ok((done, count, warnings))
+    })
 }
 
 /// Rank 0's writer: buffers rows and publishes each flush as one atomic part file.

@@ -4,12 +4,11 @@ use crate::auth::{check_listen, ServerAuth, ServerTls};
 use crate::pb::{self, sweep_server::SweepServer};
 use crate::state::{decode_results, Bits, LeaseState, State, SweepState, WorkerInfo};
 use crate::{RpcError, MAX_MESSAGE_BYTES};
-use std::collections::HashMap;
 use std::net::SocketAddr;
 use std::path::{Path, PathBuf};
 use std::sync::{Arc, Mutex, MutexGuard};
 use std::time::{Duration, Instant};
-use sweep_grid::{Grid, Model, DEFAULT_MAX_POINTS};
+use sweep_grid::{Grid, DEFAULT_MAX_POINTS};
 use sweep_models::{Evaluator, PointResult};
 use sweep_store::{PartMeta, RowBuffer};
 use tonic::{Request, Response, Status};
@@ -83,48 +82,6 @@ pub struct Coordinator {
     inner: Arc<Inner>,
 }
 
-/// Maps stored rows back to grid indices.
-struct AxisIndex {
-    models: HashMap<Model, u64>,
-    axes: [HashMap<u64, u64>; 4],
-    lens: [u64; 4],
-}
-
-impl AxisIndex {
-    fn new(g: &Grid) -> AxisIndex {
-        let m = |v: &Vec<f64>| -> HashMap<u64, u64> {
-            v.iter()
-                .enumerate()
-                .map(|(k, x)| (x.to_bits(), k as u64))
-                .collect()
-        };
-        let a = &g.axes;
-        AxisIndex {
-            models: g
-                .models
-                .iter()
-                .enumerate()
-                .map(|(k, m)| (*m, k as u64))
-                .collect(),
-            axes: [m(&a.p_over_pstar), m(&a.b_tilde), m(&a.delta_l), m(&a.i)],
-            lens: [
-                a.p_over_pstar.len() as u64,
-                a.b_tilde.len() as u64,
-                a.delta_l.len() as u64,
-                a.i.len() as u64,
-            ],
-        }
-    }
-
-    fn index(&self, model: Model, c: [f64; 4]) -> Option<u64> {
-        let mut idx = *self.models.get(&model)?;
-        for ((axis, len), x) in self.axes.iter().zip(self.lens).zip(c) {
-            idx = idx * len + *axis.get(&x.to_bits())?;
-        }
-        Some(idx)
-    }
-}
-
 /// How many points of `grid` already have a row under `out_dir`, and warnings about files
 /// that could not be read (rows count only when their id is this grid's id for that point).
 pub fn count_done(grid: &Grid, out_dir: &Path) -> (u64, Vec<String>) {
@@ -132,42 +89,23 @@ pub fn count_done(grid: &Grid, out_dir: &Path) -> (u64, Vec<String>) {
     (n, w)
 }
 
-/// Which points of `grid` already have a row under `out_dir`. A row counts only when its id is
-/// the id this grid gives that point (same model, coordinates and settings). Unreadable files
-/// are reported and treated as missing, so their points are computed again.
+/// Which points of `grid` already have a row under `out_dir` (the rule is
+/// [`sweep_store::reconcile`], shared with `sweep mpi`). Unreadable files are reported and
+/// treated as missing; an unlistable directory is a warning and means nothing is done.
 pub(crate) fn reconcile(grid: &Grid, out_dir: &Path) -> (Bits, u64, Vec<String>) {
-    let mut done = Bits::new(grid.len());
-    let mut count = 0u64;
-    let mut warnings = Vec::new();
-    let files = match sweep_store::list_parts(out_dir) {
-        Ok(f) => f,
-        Err(e) => {
-            warnings.push(format!("{e}; no existing results used"));
-            return (done, 0, warnings);
-        }
-    };
-    let ax = AxisIndex::new(grid);
-    for f in files {
-        match sweep_store::read_keys(&f) {
-            Err(e) => {
-                tracing::warn!("{e}; treated as missing");
-                warnings.push(format!("{e}; its points are treated as missing"));
+    match sweep_store::reconcile(grid, out_dir) {
+        Ok(r) => {
+            for w in &r.warnings {
+                tracing::warn!("{w}");
             }
-            Ok(k) => {
-                for r in 0..k.point_id.len() {
-                    let c = [k.p_over_pstar[r], k.b_tilde[r], k.delta_l[r], k.i[r]];
-                    let Some(idx) = ax.index(k.model[r], c) else {
-                        continue;
-                    };
-                    let Some(p) = grid.point(idx) else { continue };
-                    if grid.point_id(&p).0 == k.point_id[r] && done.set(idx) {
-                        count += 1;
-                    }
-                }
-            }
+            (r.done, r.count, r.warnings)
         }
+        Err(e) => (
+            Bits::new(grid.len()),
+            0,
+            vec![format!("{e}; no existing results used")],
+        ),
     }
-    (done, count, warnings)
 }
 
 fn status_err(e: impl std::fmt::Display) -> Status {

@@ -14,32 +14,8 @@ use sweep_models::{DemExtra, PointResult, Status};
 use sweep_physics::ClosureRow;
 use sweep_store::PartMeta;
 
-/// A fixed-size bitmap over grid indices.
-pub(crate) struct Bits {
-    words: Vec<u64>,
-}
-
-impl Bits {
-    pub(crate) fn new(n: u64) -> Bits {
-        Bits {
-            words: vec![0; n.div_ceil(64) as usize],
-        }
-    }
-    pub(crate) fn get(&self, i: u64) -> bool {
-        self.words[(i / 64) as usize] >> (i % 64) & 1 == 1
-    }
-    /// Sets bit `i`; returns whether it was clear.
-    pub(crate) fn set(&mut self, i: u64) -> bool {
-        let w = &mut self.words[(i / 64) as usize];
-        let m = 1u64 << (i % 64);
-        let was = *w & m == 0;
-        *w |= m;
-        was
-    }
-    pub(crate) fn clear(&mut self, i: u64) {
-        self.words[(i / 64) as usize] &= !(1u64 << (i % 64));
-    }
-}
+/// A fixed-size bitmap over grid indices (shared with `sweep-store`'s reconciliation).
+pub(crate) type Bits = sweep_store::PointSet;
 
 /// A recorded failure (for `status` and the submit summary).
 #[derive(Clone, Debug)]

@@ -30,7 +30,8 @@ pub struct WorkerConfig {
     /// restarted coordinator on the same address is picked up again).
     pub connect_patience: Duration,
     /// Fault injection for tests and demonstrations: hold each evaluated lease this long
-    /// (heartbeats continue) before completing it. Zero in normal use.
+    /// (heartbeats continue) before completing it, as if its evaluation took that much longer
+    /// (a stop during the hold hands the lease back; a drain waits for it). Zero in normal use.
     pub hold: Duration,
 }
 
@@ -200,13 +201,30 @@ async fn register(
 /// points in hand are handed back with `counts_against_budget = false` (worker leaving).
 pub async fn run_worker(
     cfg: WorkerConfig,
+    stop: watch::Receiver<bool>,
+) -> Result<WorkerStats, RpcError> {
+    // A drain that never comes; the sender lives as long as the loop so `changed()` pends.
+    let (_never, drain) = watch::channel(false);
+    run_worker_draining(cfg, stop, drain).await
+}
+
+/// [`run_worker`] with a drain signal (SIGUSR1 before a walltime): once `drain` turns true the
+/// worker takes no new lease, evaluates and completes the lease in hand, then returns. `stop`
+/// still hands the points in hand back at once (the caller's bound on the drain); their
+/// `Fail` then says "worker drained" and, like any worker leaving, does not count against the
+/// points' retry budget.
+pub async fn run_worker_draining(
+    cfg: WorkerConfig,
     mut stop: watch::Receiver<bool>,
+    mut drain: watch::Receiver<bool>,
 ) -> Result<WorkerStats, RpcError> {
     let t0 = Instant::now();
     let mut client = loop {
         match connect(&cfg.connect).await {
             Ok(c) => break c,
-            Err(e) if t0.elapsed() < cfg.connect_patience && !*stop.borrow() => {
+            Err(e)
+                if t0.elapsed() < cfg.connect_patience && !*stop.borrow() && !*drain.borrow() =>
+            {
                 tracing::debug!("coordinator not reachable yet: {e}");
                 tokio::time::sleep(Duration::from_millis(200)).await;
             }
@@ -251,7 +269,7 @@ pub async fn run_worker(
     let mut prepared: HashMap<String, Arc<Prepared>> = HashMap::new();
     let mut stats = WorkerStats::default();
     let result = loop {
-        if *stop.borrow() {
+        if *stop.borrow() || *drain.borrow() {
             break Ok(());
         }
         let wid = worker_id.lock().map(|w| w.clone()).unwrap_or_default();
@@ -289,6 +307,7 @@ pub async fn run_worker(
             tokio::select! {
                 _ = tokio::time::sleep(wait) => {}
                 _ = stop.changed() => {}
+                _ = drain.changed() => {}
             }
             continue;
         }
@@ -314,10 +333,19 @@ pub async fn run_worker(
             let ranges = ranges.clone();
             tokio::task::spawn_blocking(move || evaluate(&prep, &ranges, slots as usize))
         };
-        let outcome = tokio::select! {
+        let mut outcome = tokio::select! {
             r = job => Some(r),
             _ = stop.changed() => None,
         };
+        let dt = started.elapsed();
+        if matches!(outcome, Some(Ok(_))) && !cfg.hold.is_zero() {
+            // The hold stands in for a longer evaluation: a stop during it hands the lease
+            // back just as a stop during the evaluation does (a drain does not cut it short).
+            tokio::select! {
+                _ = tokio::time::sleep(cfg.hold) => {}
+                _ = stop.changed() => outcome = None,
+            }
+        }
         let indices = || {
             ranges
                 .iter()
@@ -328,13 +356,18 @@ pub async fn run_worker(
             None | Some(Err(_)) => {
                 // Stopping (or the evaluation thread died): hand the points back; this is
                 // the worker going away, not the points failing.
+                let reason = if *drain.borrow() {
+                    "worker drained: drain timeout"
+                } else {
+                    "worker stopped"
+                };
                 let _ = client
                     .fail(pb::FailRequest {
                         worker_id: wid.clone(),
                         lease_id: lease.lease_id.clone(),
                         sweep_id: lease.sweep_id.clone(),
                         index: indices(),
-                        reason: "worker stopped".into(),
+                        reason: reason.into(),
                         counts_against_budget: false,
                     })
                     .await;
@@ -343,18 +376,11 @@ pub async fn run_worker(
                 }
             }
             Some(Ok((results, panicked))) => {
-                let dt = started.elapsed();
                 // Size the next lease to about `target_lease` of work per slot.
                 let per_point = dt.as_secs_f64() * slots as f64 / npoints.max(1) as f64;
                 let want = (cfg.target_lease.as_secs_f64() / per_point.max(1e-9)) as u64;
                 per_slot = want.clamp(1, cfg.max_points_per_slot as u64) as u32;
                 stats.points += results.len() as u64;
-                if !cfg.hold.is_zero() {
-                    tokio::select! {
-                        _ = tokio::time::sleep(cfg.hold) => {}
-                        _ = stop.changed() => {}
-                    }
-                }
                 if !results.is_empty() {
                     let req = pb::CompleteRequest {
                         worker_id: wid.clone(),
