@@ -6,7 +6,11 @@ use clap::{Parser, Subcommand};
 mod cmd;
 
 #[derive(Parser)]
-#[command(name = "sweep", version, about = "Rheology atlases of polymer-coated granular materials")]
+#[command(
+    name = "sweep",
+    version,
+    about = "Rheology atlases of polymer-coated granular materials"
+)]
 struct Cli {
     #[command(subcommand)]
     command: Command,

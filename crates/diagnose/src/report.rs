@@ -86,6 +86,7 @@ pub fn draw(dir: &Path, fig: &Figure) -> Result<()> {
     let cols = fig.columns.max(1);
     let rows = fig.panels.len().div_ceil(cols).max(1);
     let (w, h) = (360 * cols as u32, 300 * rows as u32);
+    sweep_atlas::figures::register_font();
     let root = SVGBackend::new(&path, (w, h)).into_drawing_area();
     root.fill(&WHITE).map_err(|e| plot_err(&path, e))?;
     let areas = root.split_evenly((rows, cols));
