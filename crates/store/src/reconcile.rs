@@ -161,6 +161,72 @@ pub fn reconcile(grid: &Grid, out_dir: &Path) -> Result<Reconciled, StoreError> 
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::{write_part, PartMeta, RowBuffer};
+    use sweep_models::{PointResult, Status};
+
+    /// 2 models × 3 b̃ × 2 I = 12 points.
+    const GRID: &str = "name: r\nmodels: [meanfield, meanfield_ext]\ngrid:\n  P_over_Pstar: [1e-5]\n  b_tilde: [1, 2, 3.5]\n  delta_L: [0.9]\n  I: [0.01, 0.1]\n";
+
+    fn ok() -> PointResult {
+        PointResult {
+            status: Status::Ok,
+            mu: Some(0.4),
+            phi: Some(0.6),
+            mu_p_eff: Some(0.3),
+            error: None,
+            wall_time_s: 1e-6,
+            dem: None,
+        }
+    }
+
+    #[test]
+    fn a_point_is_done_exactly_when_a_row_holds_its_id() {
+        let dir = tempfile::tempdir().unwrap();
+        let out = dir.path().join("results");
+        let g = Grid::parse(GRID, "r.yaml", Path::new(".")).unwrap();
+        assert_eq!(g.len(), 12);
+        let meta = PartMeta {
+            grid_name: "r".into(),
+            grid_yaml: GRID.into(),
+            code_version: "test".into(),
+        };
+        let pt = |i| g.point(i).unwrap();
+        // Part 1: points 1 and 7; point 4's coordinates under point 5's id (not counted).
+        let mut buf = RowBuffer::default();
+        for i in [1, 7] {
+            buf.push(&g.point_id(&pt(i)), "s", &pt(i), 0.5, 0.05, &ok());
+        }
+        buf.push(&g.point_id(&pt(5)), "s", &pt(4), 0.5, 0.05, &ok());
+        write_part(&out, &meta, buf).unwrap();
+        // Part 2: point 7 again (counted once) and point 11.
+        let mut buf = RowBuffer::default();
+        for i in [7, 11] {
+            buf.push(&g.point_id(&pt(i)), "s", &pt(i), 0.5, 0.05, &ok());
+        }
+        write_part(&out, &meta, buf).unwrap();
+        // A corrupt part: a warning naming it, no points.
+        let bad = out.join("part-bad.parquet");
+        std::fs::write(&bad, b"not parquet").unwrap();
+
+        let r = reconcile(&g, &out).unwrap();
+        let done: Vec<u64> = (0..g.len()).filter(|&i| r.done.get(i)).collect();
+        assert_eq!(done, vec![1, 7, 11]);
+        assert_eq!(r.count, 3);
+        assert_eq!(r.warnings.len(), 1, "{:?}", r.warnings);
+        assert!(
+            r.warnings[0].contains(&bad.display().to_string())
+                && r.warnings[0].ends_with("its points are treated as missing"),
+            "{:?}",
+            r.warnings
+        );
+
+        // A missing directory: nothing done, no warning.
+        let r = reconcile(&g, &dir.path().join("none")).unwrap();
+        assert_eq!((r.count, r.warnings.len()), (0, 0));
+        // A path that is a file cannot be listed: an error naming it.
+        let e = reconcile(&g, &bad).unwrap_err();
+        assert!(e.to_string().contains("part-bad.parquet"), "{e}");
+    }
 
     #[test]
     fn point_set_counts_fresh_bits_and_ignores_out_of_range() {
