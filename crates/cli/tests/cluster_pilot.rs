@@ -30,7 +30,8 @@ for _ in $(seq 1 "${FAKE_SRUN_NTASKS:-2}"); do
     "$@" $FAKE_SRUN_EXTRA &
     pids+=($!)
 done
-trap 'kill -TERM "${pids[@]}" 2>/dev/null' TERM INT USR1
+trap 'kill -TERM "${pids[@]}" 2>/dev/null' TERM INT
+trap 'kill -USR1 "${pids[@]}" 2>/dev/null' USR1
 status=0
 for p in "${pids[@]}"; do
     while kill -0 "$p" 2>/dev/null; do wait "$p" || true; done
