@@ -59,45 +59,8 @@ fn chi2_of(r: &[f64]) -> f64 {
     r.iter().map(|v| v * v).sum()
 }
 
-#[allow(clippy::needless_range_loop)] // index notation mirrors the textbook algorithm
-/// Solves the symmetric positive-definite system A x = b by Cholesky; None if not SPD.
-pub fn cholesky_solve(a: &[Vec<f64>], b: &[f64]) -> Option<Vec<f64>> {
-    let n = b.len();
-    let mut l = vec![vec![0.0; n]; n];
-    for i in 0..n {
-        for j in 0..=i {
-            let mut s = a[i][j];
-            for k in 0..j {
-                s -= l[i][k] * l[j][k];
-            }
-            if i == j {
-                if s <= 0.0 || !s.is_finite() {
-                    return None;
-                }
-                l[i][i] = s.sqrt();
-            } else {
-                l[i][j] = s / l[j][j];
-            }
-        }
-    }
-    let mut y = vec![0.0; n];
-    for i in 0..n {
-        let mut s = b[i];
-        for k in 0..i {
-            s -= l[i][k] * y[k];
-        }
-        y[i] = s / l[i][i];
-    }
-    let mut x = vec![0.0; n];
-    for i in (0..n).rev() {
-        let mut s = y[i];
-        for k in i + 1..n {
-            s -= l[k][i] * x[k];
-        }
-        x[i] = s / l[i][i];
-    }
-    Some(x)
-}
+/// The Cholesky solver is shared with the tribology fit of `sweep-physics`.
+pub use sweep_physics::linalg::cholesky_solve;
 
 /// Inverse of an SPD matrix (column by column through [`cholesky_solve`]).
 pub fn spd_inverse(a: &[Vec<f64>]) -> Option<Vec<Vec<f64>>> {

@@ -12,6 +12,7 @@ pub mod defaults;
 pub mod error;
 pub mod friction;
 pub mod instruments;
+pub mod linalg;
 pub mod meanfield;
 pub mod tribofit;
 
