@@ -216,5 +216,28 @@ else
     bad "rendering the mpi-mode pilot"
 fi
 
+echo "== 8. one DEM point across 2 ranks: the trajectory of 2 threads, bit for bit"
+# 9d x 9d x 3d cell (two slabs of 4.5d), short strain: the JSON fields that do not measure time
+# must be identical (floats printed with all their digits).
+DEMARGS=(dem-point --cell-d 9 --height-d 3 --strain-budget 0.6 --min-strain 0.2 --window-strain 0.3)
+strip_timing() { python3 -c 'import json,sys; d=json.loads(sys.stdin.read()); [d.pop(k, None) for k in ("shear_seconds","seconds_per_strain","threads","ranks")]; print(json.dumps(d, sort_keys=True))'; }
+if timeout "$TIMEOUT" mpirun -n 2 "$SWEEP" "${DEMARGS[@]}" >"$WORK/dem-ranks.json" 2>"$WORK/dem-ranks.err" \
+    && "$SWEEP" "${DEMARGS[@]}" --threads 2 >"$WORK/dem-threads.json" 2>"$WORK/dem-threads.err"; then
+    [[ $(wc -l <"$WORK/dem-ranks.json") -eq 1 ]] && grep -q '"ranks":2' "$WORK/dem-ranks.json" \
+        && ok "mpirun -n 2 sweep dem-point prints one line, from rank 0" || bad "dem-point output: $(cat "$WORK/dem-ranks.json")"
+    [[ "$(strip_timing <"$WORK/dem-ranks.json")" == "$(strip_timing <"$WORK/dem-threads.json")" ]] \
+        && ok "2 ranks and 2 threads give the same mu, phi, steps, contact fit (bitwise)" \
+        || bad "ranks vs threads differ: $(strip_timing <"$WORK/dem-ranks.json") vs $(strip_timing <"$WORK/dem-threads.json")"
+else
+    bad "dem-point across ranks: $(tail -n 5 "$WORK/dem-ranks.err" "$WORK/dem-threads.err")"
+fi
+# 3 ranks on a 9d box: slabs of 3d are narrower than two neighbour cells -> a clear refusal.
+if timeout "$TIMEOUT" mpirun --oversubscribe -n 3 "$SWEEP" dem-point --cell-d 5 --height-d 3 --strain-budget 0.1 >"$WORK/dem3.out" 2>&1; then
+    bad "3 ranks on a 5d box should be refused"
+else
+    grep -q "use at most" "$WORK/dem3.out" && ok "too many ranks for the box: refused with the limit" \
+        || bad "too many ranks: $(tail -n 3 "$WORK/dem3.out")"
+fi
+
 echo "mpi: $PASS passed, $FAIL failed"
 (( FAIL == 0 ))

@@ -13,6 +13,8 @@ fn main() {
         min_strain: 0.0,
         window_strain: strain,
         strain_budget: strain,
+        // Timed at full speed from the start, as the LAMMPS input does.
+        ramp_strain: 0.0,
         threads,
         ..ShearConfig::default()
     };
@@ -25,6 +27,11 @@ fn main() {
         }
     };
     let tc = t0.elapsed().as_secs_f64();
+    // Optional third argument: the Verlet skin of the shear stage, in d.
+    let mut cfg = cfg;
+    if let Some(skin) = args.get(3).and_then(|s| s.parse().ok()) {
+        cfg.skin_d = skin;
+    }
     let t1 = Instant::now();
     let m = match shear(&cfg, &packing) {
         Ok(m) => m,

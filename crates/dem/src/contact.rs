@@ -117,11 +117,35 @@ impl ContactLaw {
         Ok(ContactLaw {
             e_star: material.e_star(),
             g_star: material.g_star(),
-            damping: calibrate_damping(material.restitution),
+            damping: calibrated_damping_cached(material.restitution),
             tangential_damping_ratio: material.tangential_damping_ratio,
             pull_off,
         })
     }
+}
+
+/// [`calibrate_damping`], memoised per restitution coefficient: the calibration integrates
+/// ~10⁶ RK4 steps (~0.15 s), and every engine (compaction, then shear, per point) needs it.
+fn calibrated_damping_cached(e: f64) -> f64 {
+    use std::sync::{Mutex, OnceLock};
+    static CACHE: OnceLock<Mutex<Vec<(u64, f64)>>> = OnceLock::new();
+    let cache = CACHE.get_or_init(|| Mutex::new(Vec::new()));
+    let key = e.to_bits();
+    if let Some(&(_, c)) = cache
+        .lock()
+        .unwrap_or_else(|p| p.into_inner())
+        .iter()
+        .find(|(k, _)| *k == key)
+    {
+        return c;
+    }
+    // Computed outside the lock; two threads racing compute the same value.
+    let c = calibrate_damping(e);
+    cache
+        .lock()
+        .unwrap_or_else(|p| p.into_inner())
+        .push((key, c));
+    c
 }
 
 /// The closed form of LAMMPS's `damping coeff_restitution`:

@@ -5,18 +5,30 @@
 //! Every pair force is computed in the canonical orientation of the pair (from the lower id to
 //! the higher id) with the minimum-image separation of the stored positions, so the subdomain
 //! that computes it, and whether the partner is owned, a ghost or a periodic image, do not change
-//! a bit. Each grain then sums its pair forces in increasing partner-id order; global sums (wall
-//! forces) run over ids in order. Rebuilds are triggered by a global maximum, which does not
-//! depend on the order of evaluation. Trajectories are therefore bitwise identical for any
-//! number of threads (tested in `tests/determinism.rs`).
+//! a bit. Each slab keeps its pair list sorted by (lower id, higher id) and scatters every pair
+//! force into its owned grains in that order, so each grain adds its terms in increasing
+//! partner-id order (first the partners below it, then those above) — the same sequence of
+//! floating-point additions in any decomposition. Global sums (wall forces) run over ids in
+//! order. Rebuilds are triggered by a global maximum, which does not depend on the order of
+//! evaluation. Trajectories are therefore bitwise identical for any number of threads (tested in
+//! `tests/determinism.rs`).
+//!
+//! # Threads
+//! One `run` is one parallel region: a team of threads (thread t owns slabs t, t + team, …)
+//! steps in lockstep, separated by spinning barriers (`team.rs`): drift and pack the ghost
+//! states → barrier → (rebuild: migrate → barrier → sort, select ghosts → barrier → lists)
+//! unpack, forces → barrier → every thread sums the wall forces by id and kicks its copy of the
+//! rigid body. Per step there are two barriers and no allocation; every member advances an
+//! identical copy of the shared state (`StepState`).
 
-use rayon::prelude::*;
+use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
+use std::sync::{Arc, Mutex};
 
 use crate::contact::{ContactFriction, ContactLaw, Material, MAX_DT_OVER_RAYLEIGH};
 use crate::error::{positive, DemError};
-use crate::halo::{
-    GhostRecord, GhostState, HistoryEntry, LocalTransport, Migrant, SendList, Transport,
-};
+use crate::exchange::{Exchange, Reader, Writer};
+use crate::halo::{GhostRecord, GhostState, HistoryEntry, Migrant, SendList};
+use crate::team::SpinBarrier;
 
 const NONE: u32 = u32::MAX;
 
@@ -128,17 +140,6 @@ impl Default for EngineConfig {
     }
 }
 
-/// Outputs of one pair force, in the canonical orientation (from `a` = lower id to `b`).
-#[derive(Clone, Copy, Debug, Default)]
-struct PairOut {
-    /// Force on `a` (N); `b` receives −f.
-    f: [f64; 3],
-    /// Torque on `a` (N m).
-    ta: [f64; 3],
-    /// Torque on `b` (N m).
-    tb: [f64; 3],
-}
-
 /// Per-contact quantities kept for the measurements.
 #[derive(Clone, Copy, Debug, Default)]
 struct PairAux {
@@ -192,19 +193,18 @@ struct Domain {
     pair_ab: Vec<[u32; 2]>,
     pair_xi: Vec<[f64; 3]>,
     pair_touch: Vec<bool>,
-    pair_out: Vec<PairOut>,
     pair_aux: Vec<PairAux>,
-    // gather lists (CSR over owned): pair index << 1 | side(b)
-    adj_start: Vec<u32>,
-    adj: Vec<u32>,
+    // owned index receiving each side's force (NONE for a foreign ghost)
+    pair_tgt: Vec<[u32; 2]>,
+    // per-pair constants: Rᵢ + Rⱼ, R* = RᵢRⱼ/(Rᵢ+Rⱼ), m* = 1/(1/mᵢ + 1/mⱼ)
+    pair_geo: Vec<[f64; 3]>,
     // rebuild scratch
     hist: Vec<HistoryEntry>,
     cell_start: Vec<u32>,
     cell_items: Vec<u32>,
     cell_of: Vec<u32>,
     perm: Vec<u32>,
-    adj_tmp: Vec<(u32, u32)>,
-    wall_out: Vec<(u32, [f64; 3])>,
+    pair_sort: Vec<(u64, [u32; 2], [f64; 3])>,
     err: Option<DemError>,
 }
 
@@ -247,21 +247,59 @@ pub struct Engine<F: ContactFriction> {
     friction: F,
     geom: Geom,
     domains: Vec<Domain>,
-    outboxes: Vec<Vec<SendList>>,
-    migrants_out: Vec<Vec<(usize, Migrant)>>,
-    migrants_in: Vec<Vec<Migrant>>,
-    transport: LocalTransport,
+    /// Per source slab: its send lists (ghost records at a rebuild, ghost states every step).
+    outboxes: Vec<Mutex<Vec<SendList>>>,
+    /// Per source slab, per destination slab: the grains that changed owner at a rebuild.
+    migrants: Vec<Mutex<Vec<Vec<Migrant>>>>,
+    /// Per slab: largest squared (non-affine) displacement since the last rebuild, as f64 bits.
+    max_disp: Vec<AtomicU64>,
+    /// Contact force on every wall grain, by id (3 f64 bits each): written by the owning slab,
+    /// summed by every thread in id order.
+    wall_bits: Vec<AtomicU64>,
+    any_error: AtomicBool,
     pool: Option<rayon::ThreadPool>,
-    rigid: Option<RigidBody>,
-    rigid_force: [f64; 3],
-    frozen_force: [f64; 3],
-    wall_force_by_id: Vec<[f64; 3]>,
+    /// Threads that step the slabs: thread t owns slabs t, t + team, …
+    team: usize,
+    /// Global index of each slab held here (all of them, or this rank's one when distributed).
+    dom_index: Vec<usize>,
+    /// Set when the slabs are spread over processes (one per rank).
+    exchange: Option<Arc<dyn Exchange>>,
+    /// (rank, message) of the first failing rank of a distributed run.
+    remote_error: Mutex<Option<(usize, String)>>,
+    state: StepState,
     rigid_ids: Vec<u32>,
     frozen_ids: Vec<u32>,
     n_particles: usize,
+}
+
+/// The part of the engine's state that every thread of the team advances identically (each
+/// holds a copy during a run; they agree bit for bit because they see the same inputs).
+#[derive(Clone, Copy, Debug)]
+struct StepState {
+    rigid: Option<RigidBody>,
+    rigid_force: [f64; 3],
+    frozen_force: [f64; 3],
+    /// Sums of the two wall forces over the steps since the last `take_wall_force_sums`.
+    rigid_force_sum: [f64; 3],
+    frozen_force_sum: [f64; 3],
+    sum_steps: u64,
     step: u64,
     rebuilds: u64,
     force_rebuild: bool,
+    /// Reference shear flow for the rebuild test: rate γ̇ (s⁻¹) of v_ref = γ̇ (z − z0) x̂.
+    ref_rate: f64,
+    ref_z0: f64,
+    /// ∫ γ̇ dt since the last rebuild.
+    ref_strain: f64,
+}
+
+/// What one run of the team does.
+#[derive(Clone, Copy, PartialEq)]
+enum Phase {
+    /// Construction: build the lists and the initial forces, no motion.
+    Init,
+    /// `n` velocity-Verlet steps.
+    Steps(u64),
 }
 
 impl<F: ContactFriction> Engine<F> {
@@ -272,6 +310,32 @@ impl<F: ContactFriction> Engine<F> {
         friction: F,
         particles: Vec<Particle>,
         rigid: Option<RigidBody>,
+    ) -> Result<Self, DemError> {
+        Self::build(cfg, friction, particles, rigid, None)
+    }
+
+    /// The same engine spread over the ranks of `exchange`: one slab per rank (the
+    /// decomposition of `exchange.size()` threads), one thread per rank (`cfg.threads` is not
+    /// used). Every rank passes the same arguments (all the grains); each keeps the grains of its
+    /// slab. Every method is then collective: all ranks call the same methods in the same order
+    /// (the driver runs SPMD), and the accessors (`particles`, `snapshot`, `for_each_contact`,
+    /// energies, forces) return the global answer on every rank.
+    pub fn new_distributed(
+        cfg: EngineConfig,
+        friction: F,
+        particles: Vec<Particle>,
+        rigid: Option<RigidBody>,
+        exchange: Arc<dyn Exchange>,
+    ) -> Result<Self, DemError> {
+        Self::build(cfg, friction, particles, rigid, Some(exchange))
+    }
+
+    fn build(
+        cfg: EngineConfig,
+        friction: F,
+        particles: Vec<Particle>,
+        rigid: Option<RigidBody>,
+        exchange: Option<Arc<dyn Exchange>>,
     ) -> Result<Self, DemError> {
         positive("box_x", cfg.box_x)?;
         positive("box_y", cfg.box_y)?;
@@ -366,7 +430,20 @@ impl<F: ContactFriction> Engine<F> {
         }
         // Slabs must be wider than two halos so a grain is a ghost of one face at most.
         let max_dom = ((cfg.box_x / (2.0 * halo)).floor() as usize).max(1);
-        let n_dom = cfg.threads.min(max_dom).max(1);
+        let n_dom = match &exchange {
+            Some(x) => {
+                if x.size() > max_dom {
+                    return Err(DemError::InvalidSetup(format!(
+                        "{} ranks need slabs of {} m, narrower than two neighbour cells of {} m: use at most {max_dom} ranks for this box",
+                        x.size(),
+                        cfg.box_x / x.size() as f64,
+                        halo
+                    )));
+                }
+                x.size()
+            }
+            None => cfg.threads.min(max_dom).max(1),
+        };
         let geom = Geom {
             lx: cfg.box_x,
             ly: cfg.box_y,
@@ -375,10 +452,15 @@ impl<F: ContactFriction> Engine<F> {
             n_dom,
             width: cfg.box_x / n_dom as f64,
         };
-        let pool = if cfg.threads > 1 {
+        let team = if exchange.is_some() {
+            1
+        } else {
+            cfg.threads.min(n_dom).max(1)
+        };
+        let pool = if team > 1 {
             Some(
                 rayon::ThreadPoolBuilder::new()
-                    .num_threads(cfg.threads)
+                    .num_threads(team)
                     .build()
                     .map_err(|e| DemError::InvalidSetup(format!("thread pool: {e}")))?,
             )
@@ -407,131 +489,148 @@ impl<F: ContactFriction> Engine<F> {
             };
             d.push_owned(p.id, p.kind, p.radius, inv_m, inv_i, pos, p.vel, p.omega);
         }
+        let dom_index: Vec<usize> = match &exchange {
+            Some(x) => {
+                let me = x.rank();
+                domains = vec![std::mem::take(&mut domains[me])];
+                vec![me]
+            }
+            None => (0..n_dom).collect(),
+        };
         let mut eng = Engine {
             cfg,
             law,
             friction,
             geom,
-            outboxes: (0..n_dom).map(|_| Vec::new()).collect(),
-            migrants_out: (0..n_dom).map(|_| Vec::new()).collect(),
-            migrants_in: (0..n_dom).map(|_| Vec::new()).collect(),
+            outboxes: (0..n_dom).map(|_| Mutex::new(Vec::new())).collect(),
+            migrants: (0..n_dom)
+                .map(|_| Mutex::new(vec![Vec::new(); n_dom]))
+                .collect(),
+            max_disp: (0..n_dom).map(|_| AtomicU64::new(0)).collect(),
+            wall_bits: (0..3 * n).map(|_| AtomicU64::new(0)).collect(),
+            any_error: AtomicBool::new(false),
             domains,
-            transport: LocalTransport,
             pool,
-            rigid,
-            rigid_force: [0.0; 3],
-            frozen_force: [0.0; 3],
-            wall_force_by_id: vec![[0.0; 3]; n],
+            team,
+            dom_index,
+            exchange,
+            remote_error: Mutex::new(None),
+            state: StepState {
+                rigid,
+                rigid_force: [0.0; 3],
+                frozen_force: [0.0; 3],
+                rigid_force_sum: [0.0; 3],
+                frozen_force_sum: [0.0; 3],
+                sum_steps: 0,
+                step: 0,
+                rebuilds: 0,
+                force_rebuild: false,
+                ref_rate: 0.0,
+                ref_z0: 0.0,
+                ref_strain: 0.0,
+            },
             rigid_ids,
             frozen_ids,
             n_particles: n,
-            step: 0,
-            rebuilds: 0,
-            force_rebuild: false,
         };
-        eng.rebuild();
-        eng.compute_forces(false)?;
+        eng.advance(Phase::Init)?;
         Ok(eng)
     }
 
     /// Advances one time step. On error the engine state is not meaningful any more.
     pub fn step(&mut self) -> Result<(), DemError> {
-        let dt = self.cfg.dt;
-        // Rigid body: first half kick with the force of the previous step.
-        let rigid_v = self.rigid.as_mut().map(|rb| {
-            for ax in 0..3 {
-                if rb.free[ax] {
-                    rb.velocity[ax] +=
-                        0.5 * dt * (self.rigid_force[ax] + rb.external_force[ax]) / rb.mass;
-                }
-            }
-            clamp_speed(rb);
-            rb.velocity
-        });
-        let rv = rigid_v.unwrap_or([0.0; 3]);
-        let skin2 = (0.5 * self.geom.skin).powi(2);
-        let domains = &mut self.domains;
-        let outboxes = &mut self.outboxes;
-        let max_disp2 = match &self.pool {
-            Some(p) => p.install(|| {
-                domains
-                    .par_iter_mut()
-                    .zip(outboxes.par_iter_mut())
-                    .map(|(d, ob)| {
-                        let m = d.drift(dt, rv);
-                        d.pack(ob);
-                        m
-                    })
-                    .reduce(|| 0.0, f64::max)
-            }),
-            None => domains
-                .iter_mut()
-                .zip(outboxes.iter_mut())
-                .map(|(d, ob)| {
-                    let m = d.drift(dt, rv);
-                    d.pack(ob);
-                    m
-                })
-                .fold(0.0, f64::max),
-        };
-        self.step += 1;
-        let rebuild = max_disp2 > skin2 || self.force_rebuild;
-        if rebuild {
-            self.force_rebuild = false;
-            self.rebuild();
-        }
-        self.compute_forces(!rebuild)?;
-        // Rigid body: second half kick.
-        if let Some(rb) = self.rigid.as_mut() {
-            for ax in 0..3 {
-                if rb.free[ax] {
-                    rb.velocity[ax] +=
-                        0.5 * dt * (self.rigid_force[ax] + rb.external_force[ax]) / rb.mass;
-                }
-            }
-            clamp_speed(rb);
-        }
-        Ok(())
+        self.advance(Phase::Steps(1))
     }
 
-    /// Runs `n` steps.
+    /// Runs `n` steps (one parallel region for all of them).
     pub fn run(&mut self, n: u64) -> Result<(), DemError> {
-        for _ in 0..n {
-            self.step()?;
+        if n == 0 {
+            return Ok(());
         }
+        self.advance(Phase::Steps(n))
+    }
+
+    /// Sets the reference shear flow v_ref = `rate` (z − `z0`) x̂ (s⁻¹, m) of the rebuild test:
+    /// lists are rebuilt when 2m + |Γ| (2R_max + 2m) exceeds the skin, with m the largest
+    /// displacement relative to the reference flow since the last rebuild and Γ = ∫ rate dt.
+    /// This bound holds for any reference (a pair can only close by its non-affine motion plus
+    /// the affine shear across at most 2R_max + 2m in z), so correctness never depends on it;
+    /// in a sheared layer it removes the wall speed from the test. `rate = 0` (the default) is
+    /// the classic test m > skin/2.
+    pub fn set_reference_shear(&mut self, rate: f64, z0: f64) -> Result<(), DemError> {
+        for (name, v) in [("reference shear rate", rate), ("reference z0", z0)] {
+            if !v.is_finite() {
+                return Err(DemError::InvalidParameter {
+                    name: "reference_shear",
+                    value: v,
+                    reason: format!("{name} must be finite"),
+                });
+            }
+        }
+        self.state.ref_rate = rate;
+        self.state.ref_z0 = z0;
         Ok(())
     }
 
-    /// Unpacks ghosts (unless the rebuild just did), computes pair forces, gathers them per grain
-    /// in partner-id order, applies the second half kick and sums the wall forces by id.
-    fn compute_forces(&mut self, unpack: bool) -> Result<(), DemError> {
-        let law = self.law;
-        let geom = self.geom;
-        let dt = self.cfg.dt;
-        let g = self.cfg.gravity;
-        let drag = self.cfg.drag;
-        let max_ov = self.cfg.max_overlap;
-        let step = self.step;
-        let friction = &self.friction;
-        let outboxes = &self.outboxes;
-        let domains = &mut self.domains;
-        let kick = step > 0;
-        let rv = self.rigid.map(|r| r.velocity).unwrap_or([0.0; 3]);
-        let work = |k: usize, d: &mut Domain| {
-            if unpack {
-                d.unpack(k, outboxes);
-            }
-            d.pair_forces(&law, friction, &geom, dt, max_ov, step);
-            d.gather(g, drag, dt, kick, step, rv);
+    /// Sums of the contact forces on the rigid and on the frozen grains over the steps since the
+    /// last call (N), and the number of those steps.
+    pub fn take_wall_force_sums(&mut self) -> ([f64; 3], [f64; 3], u64) {
+        let st = &mut self.state;
+        let out = (st.rigid_force_sum, st.frozen_force_sum, st.sum_steps);
+        st.rigid_force_sum = [0.0; 3];
+        st.frozen_force_sum = [0.0; 3];
+        st.sum_steps = 0;
+        out
+    }
+
+    /// Runs the team: one thread per group of slabs, the phases separated by spinning barriers.
+    fn advance(&mut self, phase: Phase) -> Result<(), DemError> {
+        self.any_error.store(false, Ordering::Relaxed);
+        let team = self.team;
+        let barrier = SpinBarrier::new(team);
+        let mut groups: Vec<Vec<(usize, &mut Domain)>> = (0..team).map(|_| Vec::new()).collect();
+        for (d, &k) in self.domains.iter_mut().zip(&self.dom_index) {
+            groups[k % team].push((k, d));
+        }
+        let groups: Vec<Mutex<Vec<(usize, &mut Domain)>>> =
+            groups.into_iter().map(Mutex::new).collect();
+        let ctx = TeamCtx {
+            cfg: &self.cfg,
+            law: self.law,
+            friction: &self.friction,
+            geom: self.geom,
+            outboxes: &self.outboxes,
+            migrants: &self.migrants,
+            max_disp: &self.max_disp,
+            wall_bits: &self.wall_bits,
+            any_error: &self.any_error,
+            rigid_ids: &self.rigid_ids,
+            frozen_ids: &self.frozen_ids,
+            barrier: &barrier,
+            exchange: self.exchange.as_deref(),
+            remote_error: &self.remote_error,
         };
-        match &self.pool {
-            Some(p) => p.install(|| {
-                domains
-                    .par_iter_mut()
-                    .enumerate()
-                    .for_each(|(k, d)| work(k, d))
-            }),
-            None => domains.iter_mut().enumerate().for_each(|(k, d)| work(k, d)),
+        let start = self.state;
+        let run_member = |t: usize| -> Option<StepState> {
+            let mut mine = groups[t].lock().unwrap_or_else(|e| e.into_inner());
+            let mut st = start;
+            let r = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
+                ctx.member(&mut mine, &mut st, phase)
+            }));
+            match r {
+                Ok(()) => Some(st),
+                Err(payload) => {
+                    barrier.abort();
+                    std::panic::resume_unwind(payload)
+                }
+            }
+        };
+        let finished = match &self.pool {
+            Some(p) => p.broadcast(|c| run_member(c.index())).swap_remove(0),
+            None => run_member(0),
+        };
+        if let Some(st) = finished {
+            self.state = st;
         }
         // Errors: report the one with the smallest particle id (deterministic).
         let mut err: Option<DemError> = None;
@@ -546,110 +645,46 @@ impl<F: ContactFriction> Engine<F> {
                 }
             }
         }
-        if let Some(e) = err {
-            return Err(e);
-        }
-        for d in &self.domains {
-            for &(id, f) in &d.wall_out {
-                self.wall_force_by_id[id as usize] = f;
+        let remote = lock(&self.remote_error).take();
+        match (err, remote) {
+            // Every rank reports the failure of the lowest failing rank.
+            (_, Some((rank, message)))
+                if self.exchange.as_ref().is_some_and(|x| rank < x.rank()) =>
+            {
+                Err(DemError::OnOtherRank { rank, message })
             }
-        }
-        let sum = |ids: &[u32], by_id: &[[f64; 3]]| {
-            let mut s = [0.0; 3];
-            for &id in ids {
-                let f = by_id[id as usize];
-                s[0] += f[0];
-                s[1] += f[1];
-                s[2] += f[2];
-            }
-            s
-        };
-        self.rigid_force = sum(&self.rigid_ids, &self.wall_force_by_id);
-        self.frozen_force = sum(&self.frozen_ids, &self.wall_force_by_id);
-        Ok(())
-    }
-
-    /// Neighbour rebuild: saves the history per grain, wraps positions, migrates grains between
-    /// slabs with their history, sorts each slab spatially, exchanges ghosts and rebuilds the
-    /// pair lists, restoring each pair's spring from the id-keyed history.
-    fn rebuild(&mut self) {
-        self.rebuilds += 1;
-        let geom = self.geom;
-        {
-            let domains = &mut self.domains;
-            let mig = &mut self.migrants_out;
-            let work = |(k, (d, out)): (usize, (&mut Domain, &mut Vec<(usize, Migrant)>))| {
-                d.save_history();
-                d.emigrate(k, &geom, out);
-            };
-            match &self.pool {
-                Some(p) => p.install(|| {
-                    domains
-                        .par_iter_mut()
-                        .zip(mig.par_iter_mut())
-                        .enumerate()
-                        .for_each(work)
-                }),
-                None => domains
-                    .iter_mut()
-                    .zip(mig.iter_mut())
-                    .enumerate()
-                    .for_each(work),
-            }
-        }
-        self.transport
-            .route_migrants(&mut self.migrants_out, &mut self.migrants_in);
-        {
-            let domains = &mut self.domains;
-            let inc = &mut self.migrants_in;
-            let outboxes = &mut self.outboxes;
-            let work = |(k, ((d, inc), ob)): (
-                usize,
-                ((&mut Domain, &mut Vec<Migrant>), &mut Vec<SendList>),
-            )| {
-                d.immigrate(inc);
-                d.spatial_sort(&geom);
-                d.select_ghosts(k, &geom, ob);
-            };
-            match &self.pool {
-                Some(p) => p.install(|| {
-                    domains
-                        .par_iter_mut()
-                        .zip(inc.par_iter_mut())
-                        .zip(outboxes.par_iter_mut())
-                        .enumerate()
-                        .for_each(work)
-                }),
-                None => domains
-                    .iter_mut()
-                    .zip(inc.iter_mut())
-                    .zip(outboxes.iter_mut())
-                    .enumerate()
-                    .for_each(work),
-            }
-        }
-        {
-            let domains = &mut self.domains;
-            let outboxes = &self.outboxes;
-            let work = |(k, d): (usize, &mut Domain)| {
-                d.receive_ghosts(k, outboxes);
-                d.build_pairs(&geom);
-            };
-            match &self.pool {
-                Some(p) => p.install(|| domains.par_iter_mut().enumerate().for_each(work)),
-                None => domains.iter_mut().enumerate().for_each(work),
-            }
+            (Some(e), _) => Err(e),
+            (None, Some((rank, message))) => Err(DemError::OnOtherRank { rank, message }),
+            (None, None) => Ok(()),
         }
     }
 
     /// Forces a neighbour rebuild (with migration and spatial sort) at the next step.
     pub fn request_rebuild(&mut self) {
-        self.force_rebuild = true;
+        self.state.force_rebuild = true;
     }
 
     /// Number of neighbour rebuilds so far (the initial build counts as one).
     pub fn rebuild_count(&self) -> u64 {
-        self.rebuilds
+        self.state.rebuilds
+    }
+
+    /// Runs `f` on every slab: the ones held here, or, in a distributed engine, copies of
+    /// every rank's slab gathered from all ranks (collective; costs one all-gather of the owned
+    /// grains and the pair lists, so the accessors built on it are for measurements, not for
+    /// every step).
+    fn with_view<R>(&self, f: impl FnOnce(&[Domain]) -> R) -> R {
+        let Some(x) = &self.exchange else {
+            return f(&self.domains);
+        };
+        let mut w = Writer::new();
+        self.domains[0].encode_view(&mut w);
+        let all: Vec<Domain> = x
+            .all_gather(w.0)
+            .iter()
+            .map(|m| Domain::decode_view(&mut Reader::new(m)))
+            .collect();
+        f(&all)
     }
 
     /// Number of subdomains (slabs) actually used.
@@ -659,19 +694,17 @@ impl<F: ContactFriction> Engine<F> {
 
     /// Number of grains owned by each subdomain.
     pub fn domain_sizes(&self) -> Vec<usize> {
-        self.domains.iter().map(|d| d.n_owned).collect()
+        self.with_view(|ds| ds.iter().map(|d| d.n_owned).collect())
     }
 
     /// Index of the subdomain owning grain `id`.
     pub fn owner_domain(&self, id: u32) -> Option<usize> {
-        self.domains
-            .iter()
-            .position(|d| d.id[..d.n_owned].contains(&id))
+        self.with_view(|ds| ds.iter().position(|d| d.id[..d.n_owned].contains(&id)))
     }
 
     /// Steps done.
     pub fn step_count(&self) -> u64 {
-        self.step
+        self.state.step
     }
 
     /// Time step (s).
@@ -691,22 +724,22 @@ impl<F: ContactFriction> Engine<F> {
 
     /// The rigid body, if any.
     pub fn rigid(&self) -> Option<&RigidBody> {
-        self.rigid.as_ref()
+        self.state.rigid.as_ref()
     }
 
     /// The rigid body, to change its prescribed velocity or external force between steps.
     pub fn rigid_mut(&mut self) -> Option<&mut RigidBody> {
-        self.rigid.as_mut()
+        self.state.rigid.as_mut()
     }
 
     /// Total contact force on the rigid grains at the last step (N), summed in id order.
     pub fn rigid_contact_force(&self) -> [f64; 3] {
-        self.rigid_force
+        self.state.rigid_force
     }
 
     /// Total contact force on the frozen grains at the last step (N), summed in id order.
     pub fn frozen_contact_force(&self) -> [f64; 3] {
-        self.frozen_force
+        self.state.frozen_force
     }
 
     /// Number of grains.
@@ -716,94 +749,105 @@ impl<F: ContactFriction> Engine<F> {
 
     /// All grains, ordered by id, with positions wrapped into the box at the last rebuild.
     pub fn particles(&self) -> Vec<Particle> {
-        let mut out: Vec<Option<Particle>> = vec![None; self.n_particles];
-        for d in &self.domains {
-            for i in 0..d.n_owned {
-                let mass = if d.inv_m[i] > 0.0 {
-                    1.0 / d.inv_m[i]
-                } else {
-                    f64::INFINITY
-                };
-                out[d.id[i] as usize] = Some(Particle {
-                    id: d.id[i],
-                    radius: d.rad[i],
-                    mass,
-                    pos: d.pos[i],
-                    vel: d.vel[i],
-                    omega: d.omg[i],
-                    kind: d.kind[i],
-                });
+        self.with_view(|ds| {
+            let mut out: Vec<Option<Particle>> = vec![None; self.n_particles];
+            for d in ds {
+                for i in 0..d.n_owned {
+                    let mass = if d.inv_m[i] > 0.0 {
+                        1.0 / d.inv_m[i]
+                    } else {
+                        f64::INFINITY
+                    };
+                    out[d.id[i] as usize] = Some(Particle {
+                        id: d.id[i],
+                        radius: d.rad[i],
+                        mass,
+                        pos: d.pos[i],
+                        vel: d.vel[i],
+                        omega: d.omg[i],
+                        kind: d.kind[i],
+                    });
+                }
             }
-        }
-        out.into_iter().flatten().collect()
+            out.into_iter().flatten().collect()
+        })
     }
 
     /// Fills id-indexed position and velocity arrays (resized to the number of grains).
     pub fn snapshot(&self, pos: &mut Vec<[f64; 3]>, vel: &mut Vec<[f64; 3]>) {
-        pos.resize(self.n_particles, [0.0; 3]);
-        vel.resize(self.n_particles, [0.0; 3]);
-        for d in &self.domains {
-            for i in 0..d.n_owned {
-                pos[d.id[i] as usize] = d.pos[i];
-                vel[d.id[i] as usize] = d.vel[i];
+        self.with_view(|ds| {
+            pos.resize(self.n_particles, [0.0; 3]);
+            vel.resize(self.n_particles, [0.0; 3]);
+            for d in ds {
+                for i in 0..d.n_owned {
+                    pos[d.id[i] as usize] = d.pos[i];
+                    vel[d.id[i] as usize] = d.vel[i];
+                }
             }
-        }
+        })
     }
 
     /// Force (N) and torque (N m) on grain `id` at the last step.
     pub fn force_torque(&self, id: u32) -> Option<([f64; 3], [f64; 3])> {
-        for d in &self.domains {
-            if let Some(i) = d.id[..d.n_owned].iter().position(|&x| x == id) {
-                return Some((d.frc[i], d.trq[i]));
+        self.with_view(|ds| {
+            for d in ds {
+                if let Some(i) = d.id[..d.n_owned].iter().position(|&x| x == id) {
+                    return Some((d.frc[i], d.trq[i]));
+                }
             }
-        }
-        None
+            None
+        })
     }
 
     /// Tangential spring ξ (m) of the pair (`a`, `b`) in canonical orientation (from the lower
     /// to the higher id), as held by the subdomain owning the lower-id grain; `None` when the
     /// pair is not in that subdomain's list.
     pub fn pair_spring(&self, a: u32, b: u32) -> Option<[f64; 3]> {
-        let (lo, hi) = if a < b { (a, b) } else { (b, a) };
-        for d in &self.domains {
-            if !d.id[..d.n_owned].contains(&lo) {
-                continue;
-            }
-            for (p, ab) in d.pair_ab.iter().enumerate() {
-                if d.id[ab[0] as usize] == lo && d.id[ab[1] as usize] == hi {
-                    return Some(d.pair_xi[p]);
+        self.with_view(|ds| {
+            let (lo, hi) = if a < b { (a, b) } else { (b, a) };
+            for d in ds {
+                if !d.id[..d.n_owned].contains(&lo) {
+                    continue;
+                }
+                for (p, ab) in d.pair_ab.iter().enumerate() {
+                    if d.id[ab[0] as usize] == lo && d.id[ab[1] as usize] == hi {
+                        return Some(d.pair_xi[p]);
+                    }
                 }
             }
-        }
-        None
+            None
+        })
     }
 
-    /// Visits every touching pair once (in the subdomain owning its lower-id grain). The visit
+    /// Visits every touching pair of the last step once (in the subdomain owning its lower-id
+    /// grain; per-contact values are recorded on the last step of each `run`). The visit
     /// order depends on the decomposition: accumulate order-independent quantities (counts,
     /// integer histograms, fixed-point sums) to keep measurements deterministic.
     pub fn for_each_contact(&self, mut f: impl FnMut(&ContactView)) {
-        for d in &self.domains {
-            for (p, ab) in d.pair_ab.iter().enumerate() {
-                if !d.pair_touch[p] {
-                    continue;
+        self.with_view(|ds| {
+            for d in ds {
+                for (p, ab) in d.pair_ab.iter().enumerate() {
+                    if !d.pair_touch[p] {
+                        continue;
+                    }
+                    let a = ab[0] as usize;
+                    let owned_a = a < d.n_owned || d.image_of[a - d.n_owned] != NONE;
+                    if !owned_a {
+                        continue;
+                    }
+                    let aux = d.pair_aux[p];
+                    f(&ContactView {
+                        id_a: d.id[a],
+                        id_b: d.id[ab[1] as usize],
+                        kinds: [d.kind[a], d.kind[ab[1] as usize]],
+                        mu_p: aux.mu_p,
+                        sliding_speed: aux.sliding_speed,
+                        normal_force: aux.normal_force,
+                        overlap: aux.overlap,
+                    });
                 }
-                let a = ab[0] as usize;
-                let owned_a = a < d.n_owned || d.image_of[a - d.n_owned] != NONE;
-                if !owned_a {
-                    continue;
-                }
-                let aux = d.pair_aux[p];
-                f(&ContactView {
-                    id_a: d.id[a],
-                    id_b: d.id[ab[1] as usize],
-                    kinds: [d.kind[a], d.kind[ab[1] as usize]],
-                    mu_p: aux.mu_p,
-                    sliding_speed: aux.sliding_speed,
-                    normal_force: aux.normal_force,
-                    overlap: aux.overlap,
-                });
             }
-        }
+        })
     }
 
     /// Applies `f(id, pos, vel, omega)` to every mobile grain (e.g. to impose an initial
@@ -826,37 +870,474 @@ impl<F: ContactFriction> Engine<F> {
 
     /// Translational plus rotational kinetic energy of the mobile grains (J), summed in id order.
     pub fn kinetic_energy(&self) -> f64 {
-        let mut e = vec![0.0; self.n_particles];
-        for d in &self.domains {
-            for i in 0..d.n_owned {
-                if d.kind[i] == Kind::Mobile {
-                    let v = d.vel[i];
-                    let w = d.omg[i];
-                    e[d.id[i] as usize] = 0.5 * (dot(v, v) / d.inv_m[i] + dot(w, w) / d.inv_i[i]);
+        self.with_view(|ds| {
+            let mut e = vec![0.0; self.n_particles];
+            for d in ds {
+                for i in 0..d.n_owned {
+                    if d.kind[i] == Kind::Mobile {
+                        let v = d.vel[i];
+                        let w = d.omg[i];
+                        e[d.id[i] as usize] =
+                            0.5 * (dot(v, v) / d.inv_m[i] + dot(w, w) / d.inv_i[i]);
+                    }
                 }
             }
-        }
-        e.iter().sum()
+            e.iter().sum()
+        })
     }
 
     /// Elastic Hertz energy stored in the contacts (J): Σ (8/15) E* √R* δ^{5/2}.
     pub fn elastic_energy(&self) -> f64 {
-        let mut s = 0.0;
-        let e_star = self.law.e_star;
-        for d in &self.domains {
-            for (p, ab) in d.pair_ab.iter().enumerate() {
-                let a = ab[0] as usize;
-                let owned_a = a < d.n_owned || d.image_of[a - d.n_owned] != NONE;
-                if !d.pair_touch[p] || !owned_a {
-                    continue;
+        self.with_view(|ds| {
+            let mut s = 0.0;
+            let e_star = self.law.e_star;
+            for d in ds {
+                for (p, ab) in d.pair_ab.iter().enumerate() {
+                    let a = ab[0] as usize;
+                    let owned_a = a < d.n_owned || d.image_of[a - d.n_owned] != NONE;
+                    if !d.pair_touch[p] || !owned_a {
+                        continue;
+                    }
+                    let (ra, rb) = (d.rad[a], d.rad[ab[1] as usize]);
+                    let r_star = ra * rb / (ra + rb);
+                    s += 8.0 / 15.0 * e_star * r_star.sqrt() * d.pair_aux[p].overlap.powf(2.5);
                 }
-                let (ra, rb) = (d.rad[a], d.rad[ab[1] as usize]);
-                let r_star = ra * rb / (ra + rb);
-                s += 8.0 / 15.0 * e_star * r_star.sqrt() * d.pair_aux[p].overlap.powf(2.5);
+            }
+            s
+        })
+    }
+}
+
+/// What every member of the team shares during a run.
+struct TeamCtx<'a, F: ContactFriction> {
+    cfg: &'a EngineConfig,
+    law: ContactLaw,
+    friction: &'a F,
+    geom: Geom,
+    outboxes: &'a [Mutex<Vec<SendList>>],
+    migrants: &'a [Mutex<Vec<Vec<Migrant>>>],
+    max_disp: &'a [AtomicU64],
+    wall_bits: &'a [AtomicU64],
+    any_error: &'a AtomicBool,
+    rigid_ids: &'a [u32],
+    frozen_ids: &'a [u32],
+    barrier: &'a SpinBarrier,
+    exchange: Option<&'a dyn Exchange>,
+    remote_error: &'a Mutex<Option<(usize, String)>>,
+}
+
+fn lock<T>(m: &Mutex<T>) -> std::sync::MutexGuard<'_, T> {
+    // A poisoned lock means a member panicked; the panic is re-raised by `advance`.
+    m.lock().unwrap_or_else(|e| e.into_inner())
+}
+
+impl<F: ContactFriction> TeamCtx<'_, F> {
+    /// One member's part of a run: its slabs through every phase, in lockstep with the others.
+    /// Returns early (with the barrier aborted or an error flagged) when the run must stop.
+    fn member(&self, mine: &mut [(usize, &mut Domain)], st: &mut StepState, phase: Phase) {
+        let dt = self.cfg.dt;
+        let n_steps = match phase {
+            Phase::Init => {
+                if !self.rebuild(mine, st) {
+                    return;
+                }
+                self.forces(mine, st, false, false, true);
+                if self.sync_forces(mine) && !self.any_error.load(Ordering::Acquire) {
+                    self.wall_sums(st);
+                }
+                return;
+            }
+            Phase::Steps(n) => n,
+        };
+        for s in 0..n_steps {
+            // Rigid body: first half kick with the force of the previous step.
+            let rv = half_kick(&mut st.rigid, st.rigid_force, dt);
+            st.step += 1;
+            st.ref_strain += st.ref_rate * dt;
+            for (k, d) in mine.iter_mut() {
+                let m = d.drift(dt, rv, st.ref_strain, st.ref_z0);
+                d.pack(&mut lock(&self.outboxes[*k]));
+                self.max_disp[*k].store(m.to_bits(), Ordering::Relaxed);
+            }
+            if !self.sync_states(mine) {
+                return;
+            }
+            let m2 = self
+                .max_disp
+                .iter()
+                .map(|b| f64::from_bits(b.load(Ordering::Relaxed)))
+                .fold(0.0, f64::max);
+            let rebuild = st.force_rebuild || self.must_rebuild(m2, st.ref_strain);
+            if rebuild {
+                st.force_rebuild = false;
+                if !self.rebuild(mine, st) {
+                    return;
+                }
+            }
+            // Per-contact measurements are kept for the last step of the run only.
+            self.forces(mine, st, !rebuild, true, s + 1 == n_steps);
+            if !self.sync_forces(mine) || self.any_error.load(Ordering::Acquire) {
+                return;
+            }
+            self.wall_sums(st);
+            half_kick(&mut st.rigid, st.rigid_force, dt);
+            let s = &mut st.rigid_force_sum;
+            *s = [
+                s[0] + st.rigid_force[0],
+                s[1] + st.rigid_force[1],
+                s[2] + st.rigid_force[2],
+            ];
+            let s = &mut st.frozen_force_sum;
+            *s = [
+                s[0] + st.frozen_force[0],
+                s[1] + st.frozen_force[1],
+                s[2] + st.frozen_force[2],
+            ];
+            st.sum_steps += 1;
+        }
+    }
+
+    /// The rebuild test on the largest squared displacement `m2` (see
+    /// [`Engine::set_reference_shear`]).
+    fn must_rebuild(&self, m2: f64, ref_strain: f64) -> bool {
+        let skin = self.geom.skin;
+        if ref_strain == 0.0 {
+            return m2 > (0.5 * skin).powi(2);
+        }
+        let m = m2.sqrt();
+        let two_r_max = self.geom.halo - skin;
+        2.0 * m + ref_strain.abs() * (two_r_max + 2.0 * m) > skin
+    }
+
+    /// Neighbour rebuild: saves the history per grain, wraps positions, migrates grains between
+    /// slabs with their history, sorts each slab spatially, exchanges ghosts and rebuilds the
+    /// pair lists, restoring each pair's spring from the id-keyed history. Returns `false` when
+    /// the team was aborted.
+    fn rebuild(&self, mine: &mut [(usize, &mut Domain)], st: &mut StepState) -> bool {
+        st.rebuilds += 1;
+        st.ref_strain = 0.0;
+        let geom = &self.geom;
+        for (k, d) in mine.iter_mut() {
+            d.save_history();
+            let mut out = lock(&self.migrants[*k]);
+            d.emigrate(*k, geom, &mut out);
+        }
+        if !self.sync_migrants(mine) {
+            return false;
+        }
+        for (k, d) in mine.iter_mut() {
+            // Sources in slab order: the arrival order does not depend on the team size.
+            for src in self.migrants {
+                let inc = std::mem::take(&mut lock(src)[*k]);
+                d.immigrate(inc);
+            }
+            d.sort_history();
+            d.spatial_sort(geom);
+            d.select_ghosts(*k, geom, &mut lock(&self.outboxes[*k]));
+        }
+        if !self.sync_ghosts(mine) {
+            return false;
+        }
+        for (k, d) in mine.iter_mut() {
+            d.receive_ghosts(*k, self.outboxes);
+            d.build_pairs(geom);
+        }
+        true
+    }
+
+    /// Ghost states (unless the rebuild just sent them), pair forces, body forces and the
+    /// second half kick; publishes the wall grains' forces by id.
+    fn forces(
+        &self,
+        mine: &mut [(usize, &mut Domain)],
+        st: &StepState,
+        unpack: bool,
+        kick: bool,
+        record: bool,
+    ) {
+        let rv = st.rigid.map(|r| r.velocity).unwrap_or([0.0; 3]);
+        let c = self.cfg;
+        for (k, d) in mine.iter_mut() {
+            if unpack {
+                d.unpack(*k, self.outboxes);
+            }
+            d.pair_forces(
+                &self.law,
+                self.friction,
+                &self.geom,
+                c.dt,
+                c.max_overlap,
+                st.step,
+                record,
+            );
+            d.finish(c.gravity, c.drag, c.dt, kick, st.step, rv, self.wall_bits);
+            if d.err.is_some() {
+                self.any_error.store(true, Ordering::Release);
             }
         }
-        s
     }
+
+    /// After the drift: the ghost states and the displacement maxima of every slab are visible
+    /// to every member (a barrier; across ranks, an all-to-all).
+    fn sync_states(&self, mine: &[(usize, &mut Domain)]) -> bool {
+        let Some(x) = self.exchange else {
+            return self.barrier.wait();
+        };
+        let me = mine[0].0;
+        let n = x.size();
+        let out: Vec<Vec<u8>> = {
+            let ob = lock(&self.outboxes[me]);
+            (0..n)
+                .map(|r| {
+                    let mut w = Writer::new();
+                    w.f64(f64::from_bits(self.max_disp[me].load(Ordering::Relaxed)));
+                    for sl in ob.iter().filter(|s| s.dest == r) {
+                        for st in &sl.states {
+                            write_state(&mut w, st);
+                        }
+                    }
+                    w.0
+                })
+                .collect()
+        };
+        for (src, m) in x.all_to_all(out).iter().enumerate() {
+            if src == me {
+                continue;
+            }
+            let mut rd = Reader::new(m);
+            self.max_disp[src].store(rd.f64().to_bits(), Ordering::Relaxed);
+            let mut ob = lock(&self.outboxes[src]);
+            for sl in ob.iter_mut().filter(|s| s.dest == me) {
+                for st in sl.states.iter_mut() {
+                    *st = read_state(&mut rd);
+                }
+            }
+        }
+        true
+    }
+
+    /// After emigration: every slab's migrants reach their new owner.
+    fn sync_migrants(&self, mine: &[(usize, &mut Domain)]) -> bool {
+        let Some(x) = self.exchange else {
+            return self.barrier.wait();
+        };
+        let me = mine[0].0;
+        let out: Vec<Vec<u8>> = {
+            let mut mig = lock(&self.migrants[me]);
+            mig.iter_mut()
+                .map(|list| {
+                    let mut w = Writer::new();
+                    for m in list.drain(..) {
+                        write_migrant(&mut w, &m);
+                    }
+                    w.0
+                })
+                .collect()
+        };
+        for (src, m) in x.all_to_all(out).iter().enumerate() {
+            let mut rd = Reader::new(m);
+            let mut list = Vec::new();
+            while !rd.done() {
+                list.push(read_migrant(&mut rd));
+            }
+            lock(&self.migrants[src])[me] = list;
+        }
+        true
+    }
+
+    /// After ghost selection: every slab's ghost records reach the slabs that need them.
+    fn sync_ghosts(&self, mine: &[(usize, &mut Domain)]) -> bool {
+        let Some(x) = self.exchange else {
+            return self.barrier.wait();
+        };
+        let me = mine[0].0;
+        let n = x.size();
+        let out: Vec<Vec<u8>> = {
+            let ob = lock(&self.outboxes[me]);
+            (0..n)
+                .map(|r| {
+                    let mut w = Writer::new();
+                    for sl in ob.iter().filter(|s| s.dest == r) {
+                        for rec in &sl.records {
+                            write_record(&mut w, rec);
+                        }
+                    }
+                    w.0
+                })
+                .collect()
+        };
+        for (src, m) in x.all_to_all(out).iter().enumerate() {
+            if src == me {
+                continue;
+            }
+            let mut rd = Reader::new(m);
+            let mut sl = SendList {
+                dest: me,
+                ..SendList::default()
+            };
+            while !rd.done() {
+                let rec = read_record(&mut rd);
+                sl.states.push(rec.state);
+                sl.records.push(rec);
+            }
+            *lock(&self.outboxes[src]) = vec![sl];
+        }
+        true
+    }
+
+    /// After the forces: every member sees every wall grain's force and whether any slab
+    /// failed.
+    fn sync_forces(&self, mine: &[(usize, &mut Domain)]) -> bool {
+        let Some(x) = self.exchange else {
+            return self.barrier.wait();
+        };
+        let (me, d) = (&mine[0].0, &mine[0].1);
+        let mut w = Writer::new();
+        match &d.err {
+            Some(e) => {
+                w.u8(1);
+                w.bytes(e.to_string().as_bytes());
+            }
+            None => w.u8(0),
+        }
+        for i in 0..d.n_owned {
+            if d.kind[i] != Kind::Mobile {
+                w.u32(d.id[i]);
+                w.v3(d.frc[i]);
+            }
+        }
+        for (src, m) in x.all_gather(w.0).iter().enumerate() {
+            let mut rd = Reader::new(m);
+            if rd.u8() == 1 {
+                let msg = String::from_utf8_lossy(rd.bytes()).into_owned();
+                self.any_error.store(true, Ordering::Release);
+                let mut re = lock(self.remote_error);
+                if src != *me && re.as_ref().is_none_or(|(r, _)| src < *r) {
+                    *re = Some((src, msg));
+                }
+            }
+            if src == *me {
+                continue;
+            }
+            while !rd.done() {
+                let b = 3 * rd.u32() as usize;
+                for (ax, v) in rd.v3().iter().enumerate() {
+                    self.wall_bits[b + ax].store(v.to_bits(), Ordering::Relaxed);
+                }
+            }
+        }
+        true
+    }
+
+    /// Total contact forces on the rigid and on the frozen grains, summed in id order.
+    fn wall_sums(&self, st: &mut StepState) {
+        let sum = |ids: &[u32]| {
+            let mut s = [0.0; 3];
+            for &id in ids {
+                let b = 3 * id as usize;
+                for (ax, v) in s.iter_mut().enumerate() {
+                    *v += f64::from_bits(self.wall_bits[b + ax].load(Ordering::Relaxed));
+                }
+            }
+            s
+        };
+        st.rigid_force = sum(self.rigid_ids);
+        st.frozen_force = sum(self.frozen_ids);
+    }
+}
+
+/// Half kick of the rigid body along its free axes; returns its velocity.
+fn half_kick(rigid: &mut Option<RigidBody>, force: [f64; 3], dt: f64) -> [f64; 3] {
+    match rigid.as_mut() {
+        Some(rb) => {
+            for ax in 0..3 {
+                if rb.free[ax] {
+                    rb.velocity[ax] += 0.5 * dt * (force[ax] + rb.external_force[ax]) / rb.mass;
+                }
+            }
+            clamp_speed(rb);
+            rb.velocity
+        }
+        None => [0.0; 3],
+    }
+}
+
+fn write_state(w: &mut Writer, st: &GhostState) {
+    w.v3(st.pos);
+    w.v3(st.vel);
+    w.v3(st.omega);
+}
+
+fn read_state(r: &mut Reader) -> GhostState {
+    GhostState {
+        pos: r.v3(),
+        vel: r.v3(),
+        omega: r.v3(),
+    }
+}
+
+fn write_record(w: &mut Writer, g: &GhostRecord) {
+    w.u32(g.id);
+    w.u8(g.kind);
+    w.f64(g.radius);
+    w.f64(g.inv_mass);
+    w.f64(g.inv_inertia);
+    w.f64(g.bin_x);
+    w.u32(g.src_index);
+    write_state(w, &g.state);
+}
+
+fn read_record(r: &mut Reader) -> GhostRecord {
+    GhostRecord {
+        id: r.u32(),
+        kind: r.u8(),
+        radius: r.f64(),
+        inv_mass: r.f64(),
+        inv_inertia: r.f64(),
+        bin_x: r.f64(),
+        src_index: r.u32(),
+        state: read_state(r),
+    }
+}
+
+fn write_migrant(w: &mut Writer, m: &Migrant) {
+    w.u32(m.id);
+    w.u8(m.kind);
+    w.f64(m.radius);
+    w.f64(m.inv_mass);
+    w.f64(m.inv_inertia);
+    w.v3(m.pos);
+    w.v3(m.vel);
+    w.v3(m.omega);
+    w.u32(m.history.len() as u32);
+    for h in &m.history {
+        w.u32(h.owner);
+        w.u32(h.partner);
+        w.v3(h.xi);
+    }
+}
+
+fn read_migrant(r: &mut Reader) -> Migrant {
+    let mut m = Migrant {
+        id: r.u32(),
+        kind: r.u8(),
+        radius: r.f64(),
+        inv_mass: r.f64(),
+        inv_inertia: r.f64(),
+        pos: r.v3(),
+        vel: r.v3(),
+        omega: r.v3(),
+        history: Vec::new(),
+    };
+    let n = r.u32();
+    for _ in 0..n {
+        m.history.push(HistoryEntry {
+            owner: r.u32(),
+            partner: r.u32(),
+            xi: r.v3(),
+        });
+    }
+    m
 }
 
 fn clamp_speed(rb: &mut RigidBody) {
@@ -954,8 +1435,9 @@ impl Domain {
     }
 
     /// First half kick and drift of the owned grains; returns the largest squared
-    /// displacement since the last rebuild.
-    fn drift(&mut self, dt: f64, rigid_v: [f64; 3]) -> f64 {
+    /// displacement since the last rebuild relative to the reference shear flow, whose
+    /// displacement is `ref_strain` (z − `z0`) x̂ (zero by default).
+    fn drift(&mut self, dt: f64, rigid_v: [f64; 3], ref_strain: f64, z0: f64) -> f64 {
         let mut m: f64 = 0.0;
         for i in 0..self.n_owned {
             match self.kind[i] {
@@ -984,11 +1466,17 @@ impl Domain {
                         p[ax] += dt * rigid_v[ax];
                     }
                 }
-                Kind::Frozen => continue,
+                // Frozen grains do move relative to a reference shear flow.
+                Kind::Frozen if ref_strain == 0.0 => continue,
+                Kind::Frozen => {}
             }
             let p = self.pos[i];
             let q = self.pos0[i];
-            let d = [p[0] - q[0], p[1] - q[1], p[2] - q[2]];
+            let d = [
+                p[0] - q[0] - ref_strain * (q[2] - z0),
+                p[1] - q[1],
+                p[2] - q[2],
+            ];
             m = m.max(dot(d, d));
         }
         m
@@ -1009,9 +1497,10 @@ impl Domain {
     }
 
     /// Copies the per-step ghost states from the senders (in source order).
-    fn unpack(&mut self, me: usize, outboxes: &[Vec<SendList>]) {
+    fn unpack(&mut self, me: usize, outboxes: &[Mutex<Vec<SendList>>]) {
         let mut g = self.n_owned;
         for ob in outboxes {
+            let ob = lock(ob);
             for sl in ob.iter().filter(|s| s.dest == me) {
                 for st in &sl.states {
                     self.pos[g] = st.pos;
@@ -1022,6 +1511,79 @@ impl Domain {
             }
         }
         debug_assert_eq!(g, self.id.len());
+    }
+
+    /// What the accessors read of a slab (owned grains, ghosts, pair lists), for
+    /// [`Engine::with_view`].
+    fn encode_view(&self, w: &mut Writer) {
+        let nl = self.id.len();
+        w.u32(self.n_owned as u32);
+        w.u32(nl as u32);
+        for i in 0..nl {
+            w.u32(self.id[i]);
+            w.u8(self.kind[i].to_u8());
+            w.f64(self.rad[i]);
+            w.f64(self.inv_m[i]);
+            w.f64(self.inv_i[i]);
+            w.v3(self.pos[i]);
+            w.v3(self.vel[i]);
+            w.v3(self.omg[i]);
+            if i < self.n_owned {
+                w.v3(self.frc[i]);
+                w.v3(self.trq[i]);
+            } else {
+                w.u32(self.image_of[i - self.n_owned]);
+            }
+        }
+        w.u32(self.pair_ab.len() as u32);
+        for p in 0..self.pair_ab.len() {
+            w.u32(self.pair_ab[p][0]);
+            w.u32(self.pair_ab[p][1]);
+            w.v3(self.pair_xi[p]);
+            w.u8(u8::from(self.pair_touch[p]));
+            let a = self.pair_aux[p];
+            w.f64(a.mu_p);
+            w.f64(a.sliding_speed);
+            w.f64(a.normal_force);
+            w.f64(a.overlap);
+        }
+    }
+
+    fn decode_view(r: &mut Reader) -> Domain {
+        let mut d = Domain {
+            n_owned: r.u32() as usize,
+            ..Domain::default()
+        };
+        let nl = r.u32() as usize;
+        for i in 0..nl {
+            d.id.push(r.u32());
+            d.kind.push(Kind::from_u8(r.u8()));
+            d.rad.push(r.f64());
+            d.inv_m.push(r.f64());
+            d.inv_i.push(r.f64());
+            d.pos.push(r.v3());
+            d.vel.push(r.v3());
+            d.omg.push(r.v3());
+            if i < d.n_owned {
+                d.frc.push(r.v3());
+                d.trq.push(r.v3());
+            } else {
+                d.image_of.push(r.u32());
+            }
+        }
+        let np = r.u32() as usize;
+        for _ in 0..np {
+            d.pair_ab.push([r.u32(), r.u32()]);
+            d.pair_xi.push(r.v3());
+            d.pair_touch.push(r.u8() == 1);
+            d.pair_aux.push(PairAux {
+                mu_p: r.f64(),
+                sliding_speed: r.f64(),
+                normal_force: r.f64(),
+                overlap: r.f64(),
+            });
+        }
+        d
     }
 
     #[inline(always)]
@@ -1069,7 +1631,7 @@ impl Domain {
 
     /// Wraps owned positions into the box and sends the grains that left the slab, with their
     /// history entries, to their new owner.
-    fn emigrate(&mut self, me: usize, geom: &Geom, out: &mut Vec<(usize, Migrant)>) {
+    fn emigrate(&mut self, me: usize, geom: &Geom, out: &mut [Vec<Migrant>]) {
         self.truncate_to_owned();
         let mut i = 0;
         while i < self.n_owned {
@@ -1084,20 +1646,17 @@ impl Domain {
             let id = self.id[i];
             let lo = self.hist.partition_point(|h| h.owner < id);
             let hi = self.hist.partition_point(|h| h.owner <= id);
-            out.push((
-                dest,
-                Migrant {
-                    id,
-                    kind: self.kind[i].to_u8(),
-                    radius: self.rad[i],
-                    inv_mass: self.inv_m[i],
-                    inv_inertia: self.inv_i[i],
-                    pos: self.pos[i],
-                    vel: self.vel[i],
-                    omega: self.omg[i],
-                    history: self.hist[lo..hi].to_vec(),
-                },
-            ));
+            out[dest].push(Migrant {
+                id,
+                kind: self.kind[i].to_u8(),
+                radius: self.rad[i],
+                inv_mass: self.inv_m[i],
+                inv_inertia: self.inv_i[i],
+                pos: self.pos[i],
+                vel: self.vel[i],
+                omega: self.omg[i],
+                history: self.hist[lo..hi].to_vec(),
+            });
             // swap_remove on every owned array; order is restored by the spatial sort.
             self.id.swap_remove(i);
             self.kind.swap_remove(i);
@@ -1115,8 +1674,8 @@ impl Domain {
         }
     }
 
-    fn immigrate(&mut self, inc: &mut Vec<Migrant>) {
-        for m in inc.drain(..) {
+    fn immigrate(&mut self, inc: Vec<Migrant>) {
+        for m in inc {
             self.push_owned(
                 m.id,
                 Kind::from_u8(m.kind),
@@ -1129,6 +1688,10 @@ impl Domain {
             );
             self.hist.extend_from_slice(&m.history);
         }
+    }
+
+    /// Restores the (owner, partner) order of the history after immigration.
+    fn sort_history(&mut self) {
         self.hist.sort_unstable_by_key(|h| (h.owner, h.partner));
         self.hist.dedup_by_key(|h| (h.owner, h.partner));
     }
@@ -1263,9 +1826,10 @@ impl Domain {
         }
     }
 
-    fn receive_ghosts(&mut self, me: usize, outboxes: &[Vec<SendList>]) {
+    fn receive_ghosts(&mut self, me: usize, outboxes: &[Mutex<Vec<SendList>>]) {
         self.truncate_to_owned();
         for (src, ob) in outboxes.iter().enumerate() {
+            let ob = lock(ob);
             for sl in ob.iter().filter(|s| s.dest == me) {
                 for r in &sl.records {
                     self.id.push(r.id);
@@ -1314,9 +1878,7 @@ impl Domain {
                 fill[c] += 1;
             }
         }
-        self.pair_ab.clear();
-        self.pair_xi.clear();
-        self.pair_touch.clear();
+        self.pair_sort.clear();
         // Searchers: owned mobile grains (against everything) and foreign mobile ghosts (against
         // this slab's wall grains only). Wall grains never search, so each pair is found once.
         for i in 0..nl {
@@ -1379,51 +1941,40 @@ impl Domain {
                                 Ok(k) => self.hist[k].xi,
                                 Err(_) => [0.0; 3],
                             };
-                            self.pair_ab.push([a as u32, b as u32]);
-                            self.pair_xi.push(xi);
-                            self.pair_touch.push(false);
+                            let key = (u64::from(self.id[a]) << 32) | u64::from(self.id[b]);
+                            self.pair_sort.push((key, [a as u32, b as u32], xi));
                         }
                     }
                 }
             }
         }
+        // Pairs in increasing (lower id, higher id): the forces are then scattered to each grain
+        // in increasing partner-id order, whatever the decomposition (see the module docs).
+        self.pair_sort.sort_unstable_by_key(|e| e.0);
+        self.pair_ab.clear();
+        self.pair_xi.clear();
+        self.pair_tgt.clear();
+        self.pair_geo.clear();
+        for &(_, ab, xi) in &self.pair_sort {
+            self.pair_ab.push(ab);
+            self.pair_xi.push(xi);
+        }
+        for k in 0..self.pair_ab.len() {
+            let [a, b] = self.pair_ab[k];
+            let t = |l: u32| self.owned_index(l as usize).map_or(NONE, |o| o as u32);
+            let tgt = [t(a), t(b)];
+            self.pair_tgt.push(tgt);
+            let (a, b) = (a as usize, b as usize);
+            let (ra, rb) = (self.rad[a], self.rad[b]);
+            let rs = ra + rb;
+            let m_star = 1.0 / (self.inv_m[a] + self.inv_m[b]);
+            self.pair_geo.push([rs, ra * rb / rs, m_star]);
+        }
         let np = self.pair_ab.len();
-        self.pair_out.clear();
-        self.pair_out.resize(np, PairOut::default());
+        self.pair_touch.clear();
+        self.pair_touch.resize(np, false);
         self.pair_aux.clear();
         self.pair_aux.resize(np, PairAux::default());
-        // Gather lists: (owned index, partner id, entry), sorted by owned index then partner id.
-        self.adj_tmp.clear();
-        for (p, ab) in self.pair_ab.iter().enumerate() {
-            let (a, b) = (ab[0] as usize, ab[1] as usize);
-            if let Some(oa) = self.owned_index(a) {
-                self.adj_tmp.push((oa as u32, (p as u32) << 1));
-            }
-            if let Some(ob) = self.owned_index(b) {
-                self.adj_tmp.push((ob as u32, ((p as u32) << 1) | 1));
-            }
-        }
-        let id = &self.id;
-        let pab = &self.pair_ab;
-        let partner = |e: u32| -> u32 {
-            let p = (e >> 1) as usize;
-            if e & 1 == 0 {
-                id[pab[p][1] as usize]
-            } else {
-                id[pab[p][0] as usize]
-            }
-        };
-        self.adj_tmp.sort_unstable_by_key(|&(o, e)| (o, partner(e)));
-        self.adj_start.clear();
-        self.adj_start.resize(self.n_owned + 1, 0);
-        self.adj.clear();
-        for &(o, e) in &self.adj_tmp {
-            self.adj_start[o as usize + 1] += 1;
-            self.adj.push(e);
-        }
-        for i in 0..self.n_owned {
-            self.adj_start[i + 1] += self.adj_start[i];
-        }
     }
 
     /// The contact law on every listed pair (see `contact.rs` and `docs/dem.md`).
@@ -1436,12 +1987,19 @@ impl Domain {
         dt: f64,
         max_overlap: f64,
         step: u64,
+        record: bool,
     ) {
         let e4 = 4.0 / 3.0 * law.e_star;
         let g8 = 8.0 * law.g_star;
         let c_damp = law.damping;
         let xt = law.tangential_damping_ratio;
         let f_c = law.pull_off;
+        // Forces are scattered straight into the owned grains' sums, pair by pair in the list's
+        // (lower id, higher id) order: each grain receives its terms in increasing partner id.
+        for i in 0..self.n_owned {
+            self.frc[i] = [0.0; 3];
+            self.trq[i] = [0.0; 3];
+        }
         for p in 0..self.pair_ab.len() {
             let [a, b] = self.pair_ab[p];
             let (a, b) = (a as usize, b as usize);
@@ -1449,19 +2007,17 @@ impl Domain {
             let pb = self.pos[b];
             let d = geom.min_image([pa[0] - pb[0], pa[1] - pb[1], pa[2] - pb[2]]);
             let r2 = dot(d, d);
-            let (ra, rb) = (self.rad[a], self.rad[b]);
-            let rs = ra + rb;
+            let [rs, r_star, m_star] = self.pair_geo[p];
             if r2 >= rs * rs {
                 self.pair_touch[p] = false;
                 self.pair_xi[p] = [0.0; 3];
-                // Zero contribution: the gather adds every listed pair without a branch.
-                self.pair_out[p] = PairOut::default();
                 continue;
             }
             let r = r2.sqrt();
             let inv_r = 1.0 / r;
             let n = [d[0] * inv_r, d[1] * inv_r, d[2] * inv_r];
             let delta = rs - r;
+            let (ra, rb) = (self.rad[a], self.rad[b]);
             if delta > max_overlap * 2.0 * ra.min(rb) && self.err.is_none() {
                 self.err = Some(DemError::RunawayOverlap {
                     particle: self.id[a],
@@ -1471,11 +2027,9 @@ impl Domain {
                     limit: max_overlap,
                 });
             }
-            let r_star = ra * rb / rs;
             let ac = (r_star * delta).sqrt();
             let kn = e4 * ac;
             let f_ne = kn * delta;
-            let m_star = 1.0 / (self.inv_m[a] + self.inv_m[b]);
             let va = self.vel[a];
             let vb = self.vel[b];
             let vr = [va[0] - vb[0], va[1] - vb[1], va[2] - vb[2]];
@@ -1547,22 +2101,31 @@ impl Domain {
                 fn_all * n[2] + ft[2],
             ];
             let nxf = cross(n, ft);
-            self.pair_out[p] = PairOut {
-                f,
-                ta: [-la * nxf[0], -la * nxf[1], -la * nxf[2]],
-                tb: [-lb * nxf[0], -lb * nxf[1], -lb * nxf[2]],
-            };
-            self.pair_aux[p] = PairAux {
-                mu_p: mu,
-                sliding_speed: vt_mag,
-                normal_force: f_ne,
-                overlap: delta,
-            };
+            let [ta, tb] = self.pair_tgt[p];
+            if ta != NONE {
+                let (fa, t) = (&mut self.frc[ta as usize], &mut self.trq[ta as usize]);
+                *fa = [fa[0] + f[0], fa[1] + f[1], fa[2] + f[2]];
+                *t = [t[0] - la * nxf[0], t[1] - la * nxf[1], t[2] - la * nxf[2]];
+            }
+            if tb != NONE {
+                let (fb, t) = (&mut self.frc[tb as usize], &mut self.trq[tb as usize]);
+                *fb = [fb[0] - f[0], fb[1] - f[1], fb[2] - f[2]];
+                *t = [t[0] - lb * nxf[0], t[1] - lb * nxf[1], t[2] - lb * nxf[2]];
+            }
+            if record {
+                self.pair_aux[p] = PairAux {
+                    mu_p: mu,
+                    sliding_speed: vt_mag,
+                    normal_force: f_ne,
+                    overlap: delta,
+                };
+            }
         }
     }
 
-    /// Sums the pair forces per owned grain in partner-id order, then the second half kick.
-    fn gather(
+    /// Adds the body forces to the owned grains' contact sums, then the second half kick.
+    #[allow(clippy::too_many_arguments)]
+    fn finish(
         &mut self,
         g: [f64; 3],
         drag: f64,
@@ -1570,23 +2133,11 @@ impl Domain {
         kick: bool,
         step: u64,
         rigid_v: [f64; 3],
+        wall_bits: &[AtomicU64],
     ) {
-        self.wall_out.clear();
         for i in 0..self.n_owned {
-            let mut f = [0.0; 3];
-            let mut t = [0.0; 3];
-            for k in self.adj_start[i]..self.adj_start[i + 1] {
-                let e = self.adj[k as usize];
-                let p = (e >> 1) as usize;
-                let o = &self.pair_out[p];
-                if e & 1 == 0 {
-                    f = [f[0] + o.f[0], f[1] + o.f[1], f[2] + o.f[2]];
-                    t = [t[0] + o.ta[0], t[1] + o.ta[1], t[2] + o.ta[2]];
-                } else {
-                    f = [f[0] - o.f[0], f[1] - o.f[1], f[2] - o.f[2]];
-                    t = [t[0] + o.tb[0], t[1] + o.tb[1], t[2] + o.tb[2]];
-                }
-            }
+            let mut f = self.frc[i];
+            let mut t = self.trq[i];
             match self.kind[i] {
                 Kind::Mobile => {
                     let im = self.inv_m[i];
@@ -1622,11 +2173,15 @@ impl Domain {
                         });
                     }
                 }
-                Kind::Rigid => {
-                    self.vel[i] = rigid_v;
-                    self.wall_out.push((self.id[i], f));
+                Kind::Rigid | Kind::Frozen => {
+                    if self.kind[i] == Kind::Rigid {
+                        self.vel[i] = rigid_v;
+                    }
+                    let b = 3 * self.id[i] as usize;
+                    for (ax, v) in f.iter().enumerate() {
+                        wall_bits[b + ax].store(v.to_bits(), Ordering::Relaxed);
+                    }
                 }
-                Kind::Frozen => self.wall_out.push((self.id[i], f)),
             }
             self.frc[i] = f;
             self.trq[i] = t;

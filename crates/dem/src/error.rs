@@ -33,6 +33,14 @@ pub enum DemError {
     /// decomposition, duplicate ids, a grain outside the box, ...).
     #[error("invalid setup: {0}")]
     InvalidSetup(String),
+    /// A distributed run stopped because another rank's slab failed (its error, as text).
+    #[error("rank {rank} stopped the run: {message}")]
+    OnOtherRank {
+        /// The rank whose slab failed first (lowest rank among the failing ones).
+        rank: usize,
+        /// Its error message.
+        message: String,
+    },
     /// A position, velocity or force became NaN or infinite.
     #[error("non-finite {field} of particle {particle} at step {step}")]
     NonFinite {

@@ -12,8 +12,9 @@
 //!   order, is sent again.
 //!
 //! All messages are `Copy`/`Vec` of plain structs with no pointers, so an MPI transport can send
-//! them as they are; the shared-memory [`LocalTransport`] used by the rayon engine routes them by
-//! moving vectors between slabs.
+//! them as they are. The threaded engine passes them between slabs through per-source mailboxes
+//! read after a barrier (`engine.rs`, `team.rs`); migrants arrive in increasing source order, so
+//! the arrival order does not depend on the number of threads.
 
 /// Dynamic state of a ghost, sent every step (SI units).
 #[derive(Clone, Copy, Debug, PartialEq, Default)]
@@ -83,36 +84,6 @@ pub struct Migrant {
     pub omega: [f64; 3],
     /// The grain's history entries (owner = this grain).
     pub history: Vec<HistoryEntry>,
-}
-
-/// Routing of the rebuild messages between subdomains. The rayon engine uses
-/// [`LocalTransport`]; an MPI transport would send each vector to the rank owning `dest`.
-pub trait Transport {
-    /// Delivers `outgoing[s]` = (destination, migrant) of every subdomain `s` into
-    /// `incoming[dest]`, in increasing source order and, within a source, in send order.
-    fn route_migrants(
-        &mut self,
-        outgoing: &mut [Vec<(usize, Migrant)>],
-        incoming: &mut [Vec<Migrant>],
-    );
-}
-
-/// Shared-memory transport: moves the vectors.
-#[derive(Clone, Copy, Debug, Default)]
-pub struct LocalTransport;
-
-impl Transport for LocalTransport {
-    fn route_migrants(
-        &mut self,
-        outgoing: &mut [Vec<(usize, Migrant)>],
-        incoming: &mut [Vec<Migrant>],
-    ) {
-        for out in outgoing.iter_mut() {
-            for (dest, m) in out.drain(..) {
-                incoming[dest].push(m);
-            }
-        }
-    }
 }
 
 /// One subdomain's outgoing ghost messages to one destination.

@@ -17,9 +17,11 @@
 pub mod contact;
 pub mod engine;
 pub mod error;
+pub mod exchange;
 pub mod halo;
 pub mod rng;
 pub mod shear;
+mod team;
 
 pub use contact::{
     calibrate_damping, hertz_contact_time, lammps_damping, restitution_for_damping, CoatedFriction,

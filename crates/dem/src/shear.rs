@@ -11,10 +11,16 @@
 //! * [`shear`] shears a copy of it at the speed giving the requested inertial number and
 //!   measures μ, φ, the velocity profile, the mean μ_p and the contact statistics of Appendix A.
 
-use crate::contact::{CoatedFriction, ConstantFriction, ContactFriction, Material};
+use std::sync::Arc;
+
+use crate::contact::{CoatedFriction, ConstantFriction, ContactFriction, ContactLaw, Material};
 use crate::engine::{Engine, EngineConfig, Kind, Particle, RigidBody};
 use crate::error::{in_range, non_negative, positive, DemError};
+use crate::exchange::Exchange;
 use crate::rng::SplitMix64;
+
+/// Default [`ShearConfig::ramp_strain`].
+pub const SHEAR_RAMP_STRAIN: f64 = 0.1;
 
 /// The friction law of the contacts.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -79,6 +85,9 @@ pub struct ShearConfig {
     pub dt_over_rayleigh: f64,
     /// Verlet skin, in d.
     pub skin_d: f64,
+    /// Strain over which the shear speed ramps up from a quarter of its target (0.1; 0 starts
+    /// at full speed). Part of the transient that `min_strain` discards.
+    pub ramp_strain: f64,
 }
 
 impl Default for ShearConfig {
@@ -102,6 +111,7 @@ impl Default for ShearConfig {
             material: Material::default(),
             dt_over_rayleigh: 0.05,
             skin_d: 0.1,
+            ramp_strain: SHEAR_RAMP_STRAIN,
         }
     }
 }
@@ -152,6 +162,296 @@ pub struct ContactFit {
     pub peak: f64,
 }
 
+/// The velocity Vᵢ of a contact entering x = Vᵢ d² √(ρ_g P)/F_nᵢ (Appendix A, eq. S2).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
+pub enum ContactSpeed {
+    /// |v_t|: slip speed of the two contact points in the tangent plane, rotation included —
+    /// the sliding velocity Vᵢ of eq. (13) that the engine feeds to μ_p.
+    Sliding,
+    /// |v_c| = √(v_n² + |v_t|²): the full relative velocity of the contact points (normal and
+    /// tangential, rotation included).
+    ContactPoint,
+    /// |v_a − v_b|: relative velocity of the two centres, rotation ignored.
+    Centres,
+    /// |v_a − v_b − v_n n|: tangential part of the centres' relative velocity, rotation
+    /// ignored (what `compute pair/local` reports as v_t for LAMMPS's `gran/*/history` styles).
+    CentresTangential,
+}
+
+/// Every speed sampled, in the order of [`CONTACT_DEFINITIONS`].
+pub const CONTACT_SPEEDS: [ContactSpeed; 4] = [
+    ContactSpeed::Sliding,
+    ContactSpeed::ContactPoint,
+    ContactSpeed::Centres,
+    ContactSpeed::CentresTangential,
+];
+
+/// Every normal force sampled, in the order of [`CONTACT_DEFINITIONS`].
+pub const CONTACT_FORCES: [ContactNormalForce; 2] =
+    [ContactNormalForce::Elastic, ContactNormalForce::Total];
+
+/// The normal force F_nᵢ of a contact entering the statistic.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
+pub enum ContactNormalForce {
+    /// Hertz elastic force (4/3) E* √R* δ^{3/2} — the F_n the engine feeds to μ_p.
+    Elastic,
+    /// Elastic plus viscous damping, floored at 0 (the force that caps the tangential force,
+    /// LAMMPS's `Fncrit`). A separating contact with no compressive force has x = ∞ (overflow).
+    Total,
+}
+
+/// One definition of the per-contact statistic x = V d² √(ρ_g P)/F_n.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
+pub struct ContactDefinition {
+    /// Which velocity.
+    pub speed: ContactSpeed,
+    /// Which normal force.
+    pub force: ContactNormalForce,
+}
+
+/// Every definition sampled (each speed of [`CONTACT_SPEEDS`] with each force of
+/// [`CONTACT_FORCES`]); [`ShearMeasurement::contact_stats`] follows this order, twice.
+pub const CONTACT_DEFINITIONS: [ContactDefinition; 8] = [
+    ContactDefinition {
+        speed: ContactSpeed::Sliding,
+        force: ContactNormalForce::Elastic,
+    },
+    ContactDefinition {
+        speed: ContactSpeed::Sliding,
+        force: ContactNormalForce::Total,
+    },
+    ContactDefinition {
+        speed: ContactSpeed::ContactPoint,
+        force: ContactNormalForce::Elastic,
+    },
+    ContactDefinition {
+        speed: ContactSpeed::ContactPoint,
+        force: ContactNormalForce::Total,
+    },
+    ContactDefinition {
+        speed: ContactSpeed::Centres,
+        force: ContactNormalForce::Elastic,
+    },
+    ContactDefinition {
+        speed: ContactSpeed::Centres,
+        force: ContactNormalForce::Total,
+    },
+    ContactDefinition {
+        speed: ContactSpeed::CentresTangential,
+        force: ContactNormalForce::Elastic,
+    },
+    ContactDefinition {
+        speed: ContactSpeed::CentresTangential,
+        force: ContactNormalForce::Total,
+    },
+];
+
+/// The definition reported as [`ShearMeasurement::contact_fit`]: the sliding speed and the
+/// elastic normal force, i.e. exactly the Vᵢ and F_nᵢ of eq. (13) at which the engine
+/// evaluates μ_p, so that the distribution is that of the 𝓛ᵢ entering eq. (S1).
+pub const PRIMARY_CONTACT_DEFINITION: ContactDefinition = CONTACT_DEFINITIONS[0];
+
+/// The histogram of x = v/f that independent v and f with the given histograms would give
+/// (v = V/√(P/ρ_g), f = F_n/(P d²), both binned with [`contact_bin`]), scaled to the number of
+/// v samples: the distribution of 𝓛 "reconstructed from the distribution of contact sliding
+/// velocity and normal forces" (paper, Fig. 7) if V and F_n are taken as uncorrelated.
+/// The difference of two bin centres falls on a bin edge of x; its weight is split evenly
+/// between the two bins that share that edge.
+pub fn marginal_product(speed: &[u64], force: &[u64]) -> Vec<u64> {
+    let mut out = vec![0.0f64; CONTACT_HIST_LEN];
+    let nf: u64 = force.iter().sum();
+    if nf == 0 || speed.len() != CONTACT_HIST_LEN || force.len() != CONTACT_HIST_LEN {
+        return vec![0; CONTACT_HIST_LEN];
+    }
+    let over = CONTACT_HIST_LEN - 1;
+    for (i, &hv) in speed.iter().enumerate() {
+        if hv == 0 {
+            continue;
+        }
+        for (j, &hf) in force.iter().enumerate() {
+            if hf == 0 {
+                continue;
+            }
+            let w = hv as f64 * hf as f64 / nf as f64;
+            // Under/overflow of v or f: x = v/f under/overflows (v overflow or f underflow →
+            // x overflow; v underflow or f overflow → x underflow; v over with f over: over).
+            if i == over || j == 0 {
+                out[over] += w;
+            } else if i == 0 || j == over {
+                out[0] += w;
+            } else {
+                // log10 x = (i − j)/10: the lower edge of x bin i − j + 91.
+                let k = i as i64 - j as i64 + 91;
+                for kk in [k - 1, k] {
+                    let kk = kk.clamp(0, over as i64) as usize;
+                    out[kk] += 0.5 * w;
+                }
+            }
+        }
+    }
+    out.into_iter().map(|c| c.round() as u64).collect()
+}
+
+/// Number of bins of the contact histograms: bin 0 is the underflow (x < 10⁻⁹, including
+/// x = 0), bins 1..=120 are log-spaced, 10 per decade from 10⁻⁹ to 10³, the last one is the
+/// overflow (x ≥ 10³, including x = ∞).
+pub const CONTACT_HIST_LEN: usize = HIST_BINS + 2;
+
+/// Edges [lo, hi) of the log-spaced bin `k` (1..=120) of the contact histograms.
+pub fn contact_bin_edges(k: usize) -> (f64, f64) {
+    let lo = 10f64.powf(HIST_DECADES_LO as f64 + (k - 1) as f64 / HIST_BINS_PER_DECADE as f64);
+    (lo, lo * 10f64.powf(1.0 / HIST_BINS_PER_DECADE as f64))
+}
+
+/// The histogram bin of x (see [`CONTACT_HIST_LEN`]).
+pub fn contact_bin(x: f64) -> usize {
+    if x.is_nan() || x <= 0.0 {
+        return 0;
+    }
+    if x.is_infinite() {
+        return HIST_BINS + 1;
+    }
+    let lb = (x.log10() - HIST_DECADES_LO as f64) * HIST_BINS_PER_DECADE as f64;
+    if lb < 0.0 {
+        0
+    } else {
+        ((lb as usize) + 1).min(HIST_BINS + 1)
+    }
+}
+
+/// The distribution over flowing–flowing contacts of one definition of x, summed over the
+/// averaging window, and its fit to eq. (S2).
+#[derive(Clone, Debug, PartialEq)]
+pub struct ContactStatistic {
+    /// What x is.
+    pub definition: ContactDefinition,
+    /// `false`: the distribution over contacts of x itself; `true`: the one rebuilt from the
+    /// separate distributions of V and F_n as if they were independent ([`marginal_product`]).
+    pub marginal_product: bool,
+    /// Counts per bin ([`contact_bin`], [`contact_bin_edges`]); length [`CONTACT_HIST_LEN`].
+    pub counts: Vec<u64>,
+    /// Fit of eq. (S2), when enough contacts were sampled.
+    pub fit: Option<ContactFit>,
+}
+
+/// Velocities and forces of one contact, recomputed from the two grains' states with the
+/// engine's conventions (normal n from b to a; lever arms r − δ/2).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct ContactKinematics {
+    /// Overlap δ (m).
+    pub overlap: f64,
+    /// v_n = (v_a − v_b)·n (m s⁻¹, < 0 on approach).
+    pub normal_speed: f64,
+    /// |v_t| (m s⁻¹): tangential slip speed of the contact points.
+    pub sliding_speed: f64,
+    /// |v_c| (m s⁻¹): full relative velocity of the contact points.
+    pub contact_point_speed: f64,
+    /// |v_a − v_b| (m s⁻¹).
+    pub centre_speed: f64,
+    /// |v_a − v_b − v_n n| (m s⁻¹).
+    pub centre_tangential_speed: f64,
+    /// Hertz elastic normal force (N).
+    pub elastic_force: f64,
+    /// Elastic plus damping normal force, floored at 0 (N).
+    pub total_force: f64,
+}
+
+impl ContactKinematics {
+    /// x = V d² √(ρ_g P)/F_n of a definition; `x_scale` = d² √(ρ_g P). ∞ when F_n = 0.
+    pub fn statistic(&self, def: ContactDefinition, x_scale: f64) -> f64 {
+        let f = self.force(def.force);
+        if f > 0.0 {
+            self.speed(def.speed) * x_scale / f
+        } else {
+            f64::INFINITY
+        }
+    }
+
+    /// The speed V of a definition (m s⁻¹).
+    pub fn speed(&self, speed: ContactSpeed) -> f64 {
+        match speed {
+            ContactSpeed::Sliding => self.sliding_speed,
+            ContactSpeed::ContactPoint => self.contact_point_speed,
+            ContactSpeed::Centres => self.centre_speed,
+            ContactSpeed::CentresTangential => self.centre_tangential_speed,
+        }
+    }
+
+    /// The normal force F_n of a definition (N).
+    pub fn force(&self, force: ContactNormalForce) -> f64 {
+        match force {
+            ContactNormalForce::Elastic => self.elastic_force,
+            ContactNormalForce::Total => self.total_force,
+        }
+    }
+}
+
+/// Recomputes a contact's kinematics from the two grains (periodic along x and y with box
+/// lengths `box_xy`, m). `None` if they do not overlap. Same formulas as the engine's force
+/// loop: v_t = v_r − v_n n − (l_a ω_a + l_b ω_b) × n, F_n = (4/3) E* √(R* δ) δ and
+/// F_n,tot = max(F_n − c √(m* k_n) v_n, 0).
+pub fn contact_kinematics(
+    a: &Particle,
+    b: &Particle,
+    box_xy: [f64; 2],
+    law: &ContactLaw,
+) -> Option<ContactKinematics> {
+    let mut dx = [
+        a.pos[0] - b.pos[0],
+        a.pos[1] - b.pos[1],
+        a.pos[2] - b.pos[2],
+    ];
+    for (k, l) in box_xy.iter().enumerate() {
+        dx[k] -= l * (dx[k] / l).round();
+    }
+    let r = (dx[0] * dx[0] + dx[1] * dx[1] + dx[2] * dx[2]).sqrt();
+    let delta = a.radius + b.radius - r;
+    if delta.is_nan() || delta <= 0.0 || r == 0.0 {
+        return None;
+    }
+    let n = [dx[0] / r, dx[1] / r, dx[2] / r];
+    let vr = [
+        a.vel[0] - b.vel[0],
+        a.vel[1] - b.vel[1],
+        a.vel[2] - b.vel[2],
+    ];
+    let vn = vr[0] * n[0] + vr[1] * n[1] + vr[2] * n[2];
+    let (la, lb) = (a.radius - 0.5 * delta, b.radius - 0.5 * delta);
+    let w = [
+        la * a.omega[0] + lb * b.omega[0],
+        la * a.omega[1] + lb * b.omega[1],
+        la * a.omega[2] + lb * b.omega[2],
+    ];
+    let wxn = [
+        w[1] * n[2] - w[2] * n[1],
+        w[2] * n[0] - w[0] * n[2],
+        w[0] * n[1] - w[1] * n[0],
+    ];
+    let vt = [
+        vr[0] - vn * n[0] - wxn[0],
+        vr[1] - vn * n[1] - wxn[1],
+        vr[2] - vn * n[2] - wxn[2],
+    ];
+    let vt2 = vt[0] * vt[0] + vt[1] * vt[1] + vt[2] * vt[2];
+    let vr2 = vr[0] * vr[0] + vr[1] * vr[1] + vr[2] * vr[2];
+    let r_star = a.radius * b.radius / (a.radius + b.radius);
+    let kn = 4.0 / 3.0 * law.e_star * (r_star * delta).sqrt();
+    let f_ne = kn * delta;
+    let inv_m = |m: f64| if m.is_finite() { 1.0 / m } else { 0.0 };
+    let m_star = 1.0 / (inv_m(a.mass) + inv_m(b.mass));
+    let eta = law.damping * (m_star * kn).sqrt();
+    Some(ContactKinematics {
+        overlap: delta,
+        normal_speed: vn,
+        sliding_speed: vt2.sqrt(),
+        contact_point_speed: (vn * vn + vt2).sqrt(),
+        centre_speed: vr2.sqrt(),
+        centre_tangential_speed: (vr2 - vn * vn).max(0.0).sqrt(),
+        elastic_force: f_ne,
+        total_force: (f_ne - eta * vn).max(0.0),
+    })
+}
+
 /// What a shear point measured.
 #[derive(Clone, Debug, PartialEq)]
 pub struct ShearMeasurement {
@@ -180,8 +480,12 @@ pub struct ShearMeasurement {
     pub n_flowing: usize,
     /// Whether the steady-state test passed within the strain budget.
     pub steady: bool,
-    /// The fit of eq. (S2), when enough contacts were sampled.
+    /// The fit of eq. (S2) for [`PRIMARY_CONTACT_DEFINITION`], when enough contacts were
+    /// sampled.
     pub contact_fit: Option<ContactFit>,
+    /// The contact statistic for every definition of [`CONTACT_DEFINITIONS`] (same order),
+    /// then the same definitions rebuilt from the marginals of V and F_n.
+    pub contact_stats: Vec<ContactStatistic>,
     /// Time step (s).
     pub dt: f64,
     /// Mean gap h over the window (m).
@@ -220,6 +524,7 @@ fn validate_shear(cfg: &ShearConfig) -> Result<(), DemError> {
     validate(cfg)?;
     in_range("inertial_number", cfg.inertial_number, 1e-5, 2.0)?;
     non_negative("min_strain", cfg.min_strain)?;
+    non_negative("ramp_strain", cfg.ramp_strain)?;
     positive("window_strain", cfg.window_strain)?;
     positive("strain_budget", cfg.strain_budget)?;
     if cfg.strain_budget < cfg.min_strain + cfg.window_strain {
@@ -350,6 +655,15 @@ impl Rsa {
 /// [`COMPACTION_MU_P`], top-wall speed capped at 0.5 √(P/ρ_g)) until the wall is at rest, the
 /// wall force balances P A within 1% and the grains' kinetic energy is negligible.
 pub fn compact(cfg: &ShearConfig) -> Result<Packing, DemError> {
+    compact_on(cfg, None)
+}
+
+/// [`compact`] with the engine spread over the ranks of `exchange` (every rank calls it with the
+/// same arguments and gets the same packing; see [`Engine::new_distributed`]).
+pub fn compact_on(
+    cfg: &ShearConfig,
+    exchange: Option<Arc<dyn Exchange>>,
+) -> Result<Packing, DemError> {
     validate(cfg)?;
     let d = cfg.diameter_m;
     let p = cfg.polydispersity;
@@ -491,7 +805,13 @@ pub fn compact(cfg: &ShearConfig) -> Result<Packing, DemError> {
         external_force: [0.0, 0.0, -cfg.pressure_pa * area],
         max_speed: Some(0.5 * v_p),
     };
-    let mut eng = Engine::new(ecfg, ConstantFriction(COMPACTION_MU_P), parts, Some(rigid))?;
+    let mut eng = make_engine(
+        ecfg,
+        ConstantFriction(COMPACTION_MU_P),
+        parts,
+        rigid,
+        exchange,
+    )?;
     // Convergence: checked every 1000 steps after the wall has travelled to the packing.
     let m_mean = sphere_mass(0.5 * d, rho) * mean_s3;
     let ke_tol = 1e-4 * 0.5 * m_mean * v_p * v_p * n_flow as f64;
@@ -640,6 +960,43 @@ const PROFILE_BINS: usize = 12;
 /// Fixed-point scale of the μ_p sums (integer sums do not depend on the visit order).
 const MU_FIXED: f64 = (1u64 << 32) as f64;
 
+/// Histograms of one sample: x for each entry of [`CONTACT_DEFINITIONS`], V/√(P/ρ_g) for each
+/// of [`CONTACT_SPEEDS`], F_n/(P d²) for each of [`CONTACT_FORCES`].
+#[derive(Clone)]
+struct ContactHists {
+    joint: [[u64; CONTACT_HIST_LEN]; CONTACT_DEFINITIONS.len()],
+    speed: [[u64; CONTACT_HIST_LEN]; CONTACT_SPEEDS.len()],
+    force: [[u64; CONTACT_HIST_LEN]; CONTACT_FORCES.len()],
+}
+
+impl ContactHists {
+    fn new() -> Self {
+        ContactHists {
+            joint: [[0; CONTACT_HIST_LEN]; CONTACT_DEFINITIONS.len()],
+            speed: [[0; CONTACT_HIST_LEN]; CONTACT_SPEEDS.len()],
+            force: [[0; CONTACT_HIST_LEN]; CONTACT_FORCES.len()],
+        }
+    }
+
+    fn add(&mut self, other: &ContactHists) {
+        let rows = self
+            .joint
+            .iter_mut()
+            .chain(self.speed.iter_mut())
+            .chain(self.force.iter_mut());
+        let others = other
+            .joint
+            .iter()
+            .chain(other.speed.iter())
+            .chain(other.force.iter());
+        for (acc, h) in rows.zip(others) {
+            for (a, c) in acc.iter_mut().zip(h) {
+                *a += c;
+            }
+        }
+    }
+}
+
 /// One sample of the shear stage.
 #[derive(Clone)]
 struct Sample {
@@ -650,7 +1007,8 @@ struct Sample {
     u_over_h: f64,
     profile: [f64; PROFILE_BINS],
     profile_n: [u32; PROFILE_BINS],
-    hist: Option<Box<[u64; HIST_BINS + 2]>>,
+    /// One histogram per entry of [`CONTACT_DEFINITIONS`].
+    hist: Option<Box<ContactHists>>,
     mu_p_sum: u128,
     mu_p_n: u64,
 }
@@ -662,6 +1020,17 @@ struct Sample {
 /// mean centres of the rough layers, updated at every sample (every 0.02 strain); the reported
 /// I is measured from the velocity profile.
 pub fn shear(cfg: &ShearConfig, packing: &Packing) -> Result<ShearMeasurement, DemError> {
+    shear_on(cfg, packing, None)
+}
+
+/// [`shear`] with the engine spread over the ranks of `exchange` (every rank calls it with the
+/// same arguments and gets the same measurement; the same decomposition as `exchange.size()`
+/// threads, so the same numbers bit for bit).
+pub fn shear_on(
+    cfg: &ShearConfig,
+    packing: &Packing,
+    exchange: Option<Arc<dyn Exchange>>,
+) -> Result<ShearMeasurement, DemError> {
     validate_shear(cfg)?;
     if packing.key != packing_key(cfg) {
         return Err(DemError::InvalidSetup(format!(
@@ -672,7 +1041,7 @@ pub fn shear(cfg: &ShearConfig, packing: &Packing) -> Result<ShearMeasurement, D
     }
     let p_star = |pp: f64| cfg.pressure_pa / pp;
     match cfg.friction {
-        FrictionModel::Constant(m) => run_shear(cfg, packing, ConstantFriction::new(m)?),
+        FrictionModel::Constant(m) => run_shear(cfg, packing, ConstantFriction::new(m)?, exchange),
         FrictionModel::Coated {
             law,
             p_over_pstar,
@@ -685,8 +1054,22 @@ pub fn shear(cfg: &ShearConfig, packing: &Packing) -> Result<ShearMeasurement, D
                 cfg.density,
                 p_star(p_over_pstar),
             )?;
-            run_shear(cfg, packing, f)
+            run_shear(cfg, packing, f, exchange)
         }
+    }
+}
+
+/// The engine, local or spread over ranks.
+fn make_engine<F: ContactFriction>(
+    cfg: EngineConfig,
+    friction: F,
+    parts: Vec<Particle>,
+    rigid: RigidBody,
+    exchange: Option<Arc<dyn Exchange>>,
+) -> Result<Engine<F>, DemError> {
+    match exchange {
+        Some(x) => Engine::new_distributed(cfg, friction, parts, Some(rigid), x),
+        None => Engine::new(cfg, friction, parts, Some(rigid)),
     }
 }
 
@@ -694,6 +1077,7 @@ fn run_shear<F: ContactFriction>(
     cfg: &ShearConfig,
     packing: &Packing,
     friction: F,
+    exchange: Option<Arc<dyn Exchange>>,
 ) -> Result<ShearMeasurement, DemError> {
     let d = cfg.diameter_m;
     let rho = cfg.density;
@@ -709,13 +1093,24 @@ fn run_shear<F: ContactFriction>(
         &packing.top_rough,
     );
     let mut h = zt0 - zb0;
-    let mut u = gamma_dot * h;
+    // The shear starts at a quarter of its speed and reaches it linearly by `ramp_strain`: an
+    // instantaneous start at I = 0.3 drives the top wall's grains into the packing at ~1 m/s,
+    // overlaps of 5% of d (runaway) in some packings.
+    let ramp_strain = cfg.ramp_strain;
+    let ramp = |strain: f64| {
+        if strain >= ramp_strain {
+            1.0
+        } else {
+            0.25 + 0.75 * strain / ramp_strain
+        }
+    };
+    let mut u = gamma_dot * h * ramp(0.0);
     let mut parts = packing.particles.clone();
     for q in parts.iter_mut() {
         match q.kind {
             Kind::Mobile => {
                 q.vel = [u * ((q.pos[2] - zb0) / h).clamp(0.0, 1.0), 0.0, 0.0];
-                q.omega = [0.0, -0.5 * gamma_dot, 0.0];
+                q.omega = [0.0, -0.5 * u / h, 0.0];
             }
             Kind::Rigid => q.vel = [u, 0.0, 0.0],
             Kind::Frozen => {}
@@ -740,7 +1135,11 @@ fn run_shear<F: ContactFriction>(
         external_force: [0.0, 0.0, -pres * area],
         max_speed: None,
     };
-    let mut eng = Engine::new(ecfg, friction, parts, Some(rigid))?;
+    let mut eng = make_engine(ecfg, friction, parts, rigid, exchange)?;
+    // The rebuild test follows the imposed shear flow (rigorous for any reference, see
+    // `Engine::set_reference_shear`): the top wall's speed U alone would trigger a rebuild every
+    // skin/(2U dt) ≈ 50 steps.
+    eng.set_reference_shear(u / h, zb0)?;
     let rad: Vec<f64> = packing.particles.iter().map(|q| q.radius).collect();
     let sample_strain = 0.02;
     let steps_per_sample = ((sample_strain / (gamma_dot * dt)).round() as u64).max(1);
@@ -750,19 +1149,18 @@ fn run_shear<F: ContactFriction>(
     let mut strain = 0.0;
     let mut steady = false;
     let mut next_check = cfg.min_strain + cfg.window_strain;
+    // x = V d² √(ρ_g P)/F_n = (V/√(P/ρ_g)) / (F_n/(P d²)).
     let x_scale = d * d * (rho * pres).sqrt();
+    let f_scale = pres * d * d;
     let mut n_sample = 0u64;
     let top_ids = packing.top_rough.clone();
     let bot_ids = packing.bottom_rough.clone();
     while strain < cfg.strain_budget {
-        let mut mu_acc = 0.0;
-        for _ in 0..steps_per_sample {
-            eng.step()?;
-            strain += u / h * dt;
-            let fb = eng.frozen_contact_force()[0];
-            let ft = eng.rigid_contact_force()[0];
-            mu_acc += (fb - ft) / (2.0 * pres * area);
-        }
+        eng.run(steps_per_sample)?;
+        strain += steps_per_sample as f64 * (u / h * dt);
+        // μ = τ/P from the wall forces summed over every step of the sample.
+        let (rigid_sum, frozen_sum, n_steps) = eng.take_wall_force_sums();
+        let mu_sample = (frozen_sum[0] - rigid_sum[0]) / (2.0 * pres * area * n_steps as f64);
         n_sample += 1;
         eng.snapshot(&mut pos, &mut vel);
         let mean_z = |r: &std::ops::Range<u32>| {
@@ -791,31 +1189,41 @@ fn run_shear<F: ContactFriction>(
         let mut hist = None;
         let (mut mu_p_sum, mut mu_p_n) = (0u128, 0u64);
         if n_sample.is_multiple_of(5) {
-            let mut hb = Box::new([0u64; HIST_BINS + 2]);
+            let mut hb = Box::new(ContactHists::new());
+            // Every 0.1 strain: the grains' full states (ω is needed for the contact-point
+            // velocities), indexed by id.
+            let ps = eng.particles();
+            let law = *eng.contact_law();
             eng.for_each_contact(|c| {
                 if c.kinds[0] != Kind::Mobile || c.kinds[1] != Kind::Mobile {
                     return;
                 }
                 mu_p_sum += (c.mu_p * MU_FIXED).round() as u128;
                 mu_p_n += 1;
-                let x = c.sliding_speed * x_scale / c.normal_force;
-                let k = if x > 0.0 {
-                    let lb = (x.log10() - HIST_DECADES_LO as f64) * HIST_BINS_PER_DECADE as f64;
-                    if lb < 0.0 {
-                        0
-                    } else {
-                        ((lb as usize) + 1).min(HIST_BINS + 1)
-                    }
-                } else {
-                    0
+                let (Some(a), Some(b)) = (ps.get(c.id_a as usize), ps.get(c.id_b as usize)) else {
+                    return;
                 };
-                hb[k] += 1;
+                // Positions after a step are those of its force evaluation, so every pair
+                // the engine reports as touching overlaps here too; the velocities are the
+                // end-of-step ones (the engine's μ_p saw the half-step ones).
+                let Some(kin) = contact_kinematics(a, b, packing.box_xy, &law) else {
+                    return;
+                };
+                for (h, def) in hb.joint.iter_mut().zip(CONTACT_DEFINITIONS) {
+                    h[contact_bin(kin.statistic(def, x_scale))] += 1;
+                }
+                for (h, sp) in hb.speed.iter_mut().zip(CONTACT_SPEEDS) {
+                    h[contact_bin(kin.speed(sp) / v_p)] += 1;
+                }
+                for (h, f) in hb.force.iter_mut().zip(CONTACT_FORCES) {
+                    h[contact_bin(kin.force(f) / f_scale)] += 1;
+                }
             });
             hist = Some(hb);
         }
         samples.push(Sample {
             strain,
-            mu: mu_acc / steps_per_sample as f64,
+            mu: mu_sample,
             phi,
             gap,
             u_over_h: u / gap,
@@ -827,10 +1235,11 @@ fn run_shear<F: ContactFriction>(
         });
         // Keep γ̇ = U/h at its target on the measured gap.
         h = gap;
-        u = gamma_dot * h;
+        u = gamma_dot * h * ramp(strain);
         if let Some(rb) = eng.rigid_mut() {
             rb.velocity[0] = u;
         }
+        eng.set_reference_shear(u / h, zb)?;
         if strain >= next_check {
             next_check += 0.5;
             let w = window(&samples, strain - cfg.window_strain);
@@ -866,14 +1275,12 @@ fn run_shear<F: ContactFriction>(
     let (slope, r2) = linear_fit(&xs, &ys);
     let i_measured = slope * uh_mean * d / v_p;
     let (mut mp_sum, mut mp_n) = (0u128, 0u64);
-    let mut hist = [0u64; HIST_BINS + 2];
+    let mut hist = ContactHists::new();
     for s in w.iter() {
         mp_sum += s.mu_p_sum;
         mp_n += s.mu_p_n;
         if let Some(hb) = &s.hist {
-            for k in 0..HIST_BINS + 2 {
-                hist[k] += hb[k];
-            }
+            hist.add(hb);
         }
     }
     let mu_p_mean = if mp_n > 0 {
@@ -881,7 +1288,31 @@ fn run_shear<F: ContactFriction>(
     } else {
         f64::NAN
     };
-    let contact_fit = fit_s2(&hist);
+    let mut contact_stats: Vec<ContactStatistic> = CONTACT_DEFINITIONS
+        .iter()
+        .zip(hist.joint.iter())
+        .map(|(&definition, h)| ContactStatistic {
+            definition,
+            marginal_product: false,
+            counts: h.to_vec(),
+            fit: fit_s2(h),
+        })
+        .collect();
+    for (k, &definition) in CONTACT_DEFINITIONS.iter().enumerate() {
+        let (is, jf) = (k / CONTACT_FORCES.len(), k % CONTACT_FORCES.len());
+        let counts = marginal_product(&hist.speed[is], &hist.force[jf]);
+        let fit = counts.as_slice().try_into().ok().and_then(fit_s2);
+        contact_stats.push(ContactStatistic {
+            definition,
+            marginal_product: true,
+            counts,
+            fit,
+        });
+    }
+    let contact_fit = contact_stats
+        .iter()
+        .find(|c| c.definition == PRIMARY_CONTACT_DEFINITION && !c.marginal_product)
+        .and_then(|c| c.fit);
     let steps = eng.step_count();
     Ok(ShearMeasurement {
         mu,
@@ -897,6 +1328,7 @@ fn run_shear<F: ContactFriction>(
         n_flowing: packing.n_flowing,
         steady,
         contact_fit,
+        contact_stats,
         dt,
         gap_m: gap_mean,
         flowing_particle_steps: steps * packing.n_flowing as u64,
@@ -1069,6 +1501,207 @@ mod tests {
         assert!((fit.alpha - a).abs() < 0.02 * a, "{fit:?}");
         assert!((fit.beta - b).abs() < 0.02 * b, "{fit:?}");
         assert!((fit.peak - xm).abs() < 0.02 * xm, "{fit:?}");
+    }
+
+    fn grain(id: u32, pos: [f64; 3], vel: [f64; 3], omega: [f64; 3]) -> Particle {
+        let radius = 0.5e-3;
+        Particle {
+            id,
+            radius,
+            mass: sphere_mass(radius, 2500.0),
+            pos,
+            vel,
+            omega,
+            kind: Kind::Mobile,
+        }
+    }
+
+    fn law() -> ContactLaw {
+        ContactLaw::new(&Material::default(), None).unwrap()
+    }
+
+    #[test]
+    fn contact_speeds_of_rolling_and_sliding() {
+        let (r, delta) = (0.5e-3, 2e-6);
+        let law = law();
+        let l = r - 0.5 * delta;
+        // a on top of b, a moving at U along x and rolling on b without slipping: the contact
+        // points move together (ω_y = U/l), the centres do not.
+        let u = 0.01;
+        let a = grain(
+            0,
+            [1e-3, 1e-3, 2.0 * r - delta],
+            [u, 0.0, 0.0],
+            [0.0, u / l, 0.0],
+        );
+        let b = grain(1, [1e-3, 1e-3, 0.0], [0.0; 3], [0.0; 3]);
+        let k = contact_kinematics(&a, &b, [5e-3, 5e-3], &law).unwrap();
+        assert!((k.overlap - delta).abs() < 1e-15);
+        assert!(k.sliding_speed < 1e-15, "{k:?}");
+        assert!(k.contact_point_speed < 1e-15, "{k:?}");
+        assert!((k.centre_speed - u).abs() < 1e-15, "{k:?}");
+        // Without rotation and approaching at w: slip u, contact-point speed √(u² + w²), and
+        // the damping adds c √(m* k_n) w to the elastic force.
+        let w = 0.003;
+        let a = Particle {
+            vel: [u, 0.0, -w],
+            omega: [0.0; 3],
+            ..a
+        };
+        let k = contact_kinematics(&a, &b, [5e-3, 5e-3], &law).unwrap();
+        let kn = 4.0 / 3.0 * law.e_star * (0.5 * r * delta).sqrt();
+        let m_star = 0.5 * a.mass;
+        assert!((k.normal_speed + w).abs() < 1e-15);
+        assert!((k.sliding_speed - u).abs() < 1e-12 * u);
+        assert!((k.contact_point_speed - u.hypot(w)).abs() < 1e-12 * u);
+        assert!((k.centre_speed - u.hypot(w)).abs() < 1e-12 * u);
+        assert!((k.centre_tangential_speed - u).abs() < 1e-12 * u);
+        assert!((k.elastic_force - kn * delta).abs() < 1e-12 * kn * delta);
+        let total = kn * delta + law.damping * (m_star * kn).sqrt() * w;
+        assert!((k.total_force - total).abs() < 1e-12 * total, "{k:?}");
+        // x = V d² √(ρ_g P)/F_n (Appendix A): at P = 1000 Pa, d = 1 mm, ρ_g = 2500.
+        let x_scale = 1e-6 * (2500.0f64 * 1000.0).sqrt();
+        let def = |speed, force| ContactDefinition { speed, force };
+        let x = k.statistic(
+            def(ContactSpeed::Sliding, ContactNormalForce::Elastic),
+            x_scale,
+        );
+        assert!((x - u * x_scale / (kn * delta)).abs() < 1e-12 * x);
+        let xc = k.statistic(
+            def(ContactSpeed::ContactPoint, ContactNormalForce::Total),
+            x_scale,
+        );
+        assert!((xc - u.hypot(w) * x_scale / total).abs() < 1e-12 * xc);
+        // Separating fast enough, the damped force vanishes: x = ∞, counted as overflow.
+        let a = Particle {
+            vel: [u, 0.0, 10.0],
+            ..a
+        };
+        let k = contact_kinematics(&a, &b, [5e-3, 5e-3], &law).unwrap();
+        assert_eq!(k.total_force, 0.0);
+        let x = k.statistic(def(ContactSpeed::Centres, ContactNormalForce::Total), 1.0);
+        assert_eq!(contact_bin(x), CONTACT_HIST_LEN - 1);
+        // Apart: no contact.
+        let far = Particle {
+            pos: [1e-3, 1e-3, 2.0 * r + 1e-9],
+            ..a
+        };
+        assert!(contact_kinematics(&far, &b, [5e-3, 5e-3], &law).is_none());
+    }
+
+    #[test]
+    fn contact_statistic_is_the_lubrication_number_of_eq_13() {
+        // Two grains overlapping across the periodic x boundary, with arbitrary velocities and
+        // spins: the recomputed sliding speed and elastic force are the engine's, and the
+        // primary statistic x times √(P*/P) is the 𝓛ᵢ/𝓛*∞ of eq. (13) at which the engine
+        // evaluated the coated law (so 𝓛_max/𝓛*∞ = √(P*/P) 𝓕(I) of eq. S3 reads 𝓕 off x).
+        let (lx, ly) = (5e-3, 4e-3);
+        let a = grain(
+            0,
+            [0.3e-3, 2.0e-3, 1.0e-3],
+            [0.02, -0.01, 0.004],
+            [3.0, -7.0, 11.0],
+        );
+        let b = grain(
+            1,
+            [lx - 0.69e-3, 2.1e-3, 1.05e-3],
+            [-0.01, 0.005, -0.002],
+            [-5.0, 2.0, 4.0],
+        );
+        let (p, p_over_pstar, b_tilde) = (1000.0, 1e-3, 3.5);
+        let law = sweep_physics::FrictionLaw {
+            mu_dry: 0.5,
+            mu_lub_inf: 0.05,
+            delta_l: 0.9,
+        };
+        let friction = CoatedFriction::new(law, b_tilde, 1e-3, 2500.0, p / p_over_pstar).unwrap();
+        let cfg = EngineConfig {
+            box_x: lx,
+            box_y: ly,
+            dt: 1e-7,
+            ..EngineConfig::default()
+        };
+        let eng = Engine::new(cfg, friction, vec![a, b], None).unwrap();
+        let mut seen = Vec::new();
+        eng.for_each_contact(|c| seen.push(*c));
+        assert_eq!(seen.len(), 1);
+        let c = seen[0];
+        let ps = eng.particles();
+        let k = contact_kinematics(&ps[0], &ps[1], [lx, ly], eng.contact_law()).unwrap();
+        assert!(
+            (k.overlap - c.overlap).abs() < 1e-12 * c.overlap,
+            "{k:?} {c:?}"
+        );
+        assert!(
+            (k.sliding_speed - c.sliding_speed).abs() < 1e-9 * c.sliding_speed,
+            "{k:?} {c:?}"
+        );
+        assert!(
+            (k.elastic_force - c.normal_force).abs() < 1e-9 * c.normal_force,
+            "{k:?} {c:?}"
+        );
+        let x_scale = 1e-6 * (2500.0 * p).sqrt();
+        let x = k.statistic(PRIMARY_CONTACT_DEFINITION, x_scale);
+        let l_ratio = x / p_over_pstar.sqrt();
+        let mu = law.mu_p(l_ratio, b_tilde);
+        assert!((mu - c.mu_p).abs() < 1e-9, "{mu} vs {}", c.mu_p);
+        // The transition is resolved here: μ_p strictly between its plateaus.
+        assert!(c.mu_p > 0.06 && c.mu_p < 0.49, "mu_p = {}", c.mu_p);
+    }
+
+    #[test]
+    fn marginal_product_is_the_distribution_of_independent_ratios() {
+        // v log-uniform on [1e-4, 1e-1], f log-uniform on [0.3, 3], drawn independently: the
+        // directly binned x = v/f and the product of the two binned marginals agree.
+        let mut rng = crate::rng::SplitMix64::new(7);
+        let (mut hv, mut hf, mut hx) = (
+            vec![0u64; CONTACT_HIST_LEN],
+            vec![0u64; CONTACT_HIST_LEN],
+            vec![0u64; CONTACT_HIST_LEN],
+        );
+        let n = 200_000;
+        for _ in 0..n {
+            let v = 10f64.powf(rng.range(-4.0, -1.0));
+            let f = 10f64.powf(rng.range(-0.52, 0.48));
+            hv[contact_bin(v)] += 1;
+            hf[contact_bin(f)] += 1;
+            hx[contact_bin(v / f)] += 1;
+        }
+        let hp = marginal_product(&hv, &hf);
+        let tot: u64 = hp.iter().sum();
+        assert!(tot.abs_diff(n) <= CONTACT_HIST_LEN as u64, "{tot}");
+        let (mut cx, mut cp, mut worst) = (0.0, 0.0, 0.0f64);
+        for (a, b) in hx.iter().zip(&hp) {
+            cx += *a as f64 / n as f64;
+            cp += *b as f64 / tot as f64;
+            worst = worst.max((cx - cp).abs());
+        }
+        // Binning (0.1 decade) and sampling noise only.
+        assert!(worst < 0.02, "largest CDF difference {worst}");
+        // A point mass: v in bin 31, f in bin 95 → x = 10^{(31 − 95)/10} on the edge between
+        // bins 26 and 27, half in each.
+        let (mut v1, mut f1) = (vec![0u64; CONTACT_HIST_LEN], vec![0u64; CONTACT_HIST_LEN]);
+        v1[31] = 100;
+        f1[95] = 7;
+        let p1 = marginal_product(&v1, &f1);
+        assert_eq!((p1[26], p1[27]), (50, 50));
+        assert_eq!(p1.iter().sum::<u64>(), 100);
+        let (lo, _) = contact_bin_edges(27);
+        assert!((lo.log10() - (31.0 - 95.0) / 10.0).abs() < 1e-12);
+    }
+
+    #[test]
+    fn contact_bins_cover_their_edges() {
+        for k in 1..=HIST_BINS {
+            let (lo, hi) = contact_bin_edges(k);
+            assert_eq!(contact_bin((lo * hi).sqrt()), k);
+            assert!((hi / lo - 10f64.powf(0.1)).abs() < 1e-12);
+        }
+        assert_eq!(contact_bin(0.0), 0);
+        assert_eq!(contact_bin(1e-10), 0);
+        assert_eq!(contact_bin(f64::NAN), 0);
+        assert_eq!(contact_bin(1e4), CONTACT_HIST_LEN - 1);
+        assert_eq!(contact_bin(f64::INFINITY), CONTACT_HIST_LEN - 1);
     }
 
     #[test]

@@ -57,9 +57,51 @@ fn frictional_grains_are_stronger_and_looser() {
         m_lo.phi
     );
     assert!((m_hi.mu_p_mean - 0.5).abs() < 1e-6);
-    // I controlled on the measured gap: the profile gives I within 30% in a 4d layer.
+    // Contact statistics (Appendix A): one histogram per definition, all over the same
+    // contacts; per contact |v_c| = √(v_n² + v_t²) ≥ |v_t|, so the contact-point speed's
+    // distribution lies to the right of the sliding speed's at every bin.
+    assert_eq!(m_hi.contact_stats.len(), 2 * CONTACT_DEFINITIONS.len());
+    let total = |c: &ContactStatistic| c.counts.iter().sum::<u64>();
+    let n = total(&m_hi.contact_stats[0]);
+    assert!(n > 1000, "{n} contacts sampled");
+    for c in &m_hi.contact_stats {
+        if c.marginal_product {
+            // Rebuilt from the marginals: the same number of contacts up to rounding per bin.
+            assert!(
+                total(c).abs_diff(n) <= c.counts.len() as u64,
+                "{}",
+                total(c)
+            );
+        } else {
+            assert_eq!(total(c), n);
+        }
+    }
+    let by = |speed, force| {
+        m_hi.contact_stats
+            .iter()
+            .find(|c| c.definition == ContactDefinition { speed, force } && !c.marginal_product)
+            .unwrap()
+    };
+    let (sl, cp) = (
+        by(ContactSpeed::Sliding, ContactNormalForce::Elastic),
+        by(ContactSpeed::ContactPoint, ContactNormalForce::Elastic),
+    );
+    let (mut cum_sl, mut cum_cp) = (0, 0);
+    for (a, b) in sl.counts.iter().zip(&cp.counts) {
+        cum_sl += a;
+        cum_cp += b;
+        assert!(cum_cp <= cum_sl);
+    }
+    let primary = by(
+        PRIMARY_CONTACT_DEFINITION.speed,
+        PRIMARY_CONTACT_DEFINITION.force,
+    );
+    assert_eq!(m_hi.contact_fit, primary.fit);
+    // I controlled on the measured gap: part of the velocity jump sits at the walls, so the bulk
+    // profile is steeper than U/h (1.16–1.27 × in the 6d cell; 1.2–1.36 × in this 4d layer,
+    // depending on the trajectory), never shallower.
     assert!(
-        (m_hi.i_measured / 0.1 - 1.0).abs() < 0.3,
+        m_hi.i_measured > 0.1 && m_hi.i_measured < 0.14,
         "I = {}",
         m_hi.i_measured
     );

@@ -35,6 +35,10 @@ pub enum DiagnoseError {
         value: String,
         reason: String,
     },
+    /// An atlas directory cannot serve as the base model (missing columns, not a full grid,
+    /// recordings outside its range).
+    #[error("atlas {path}: {reason}")]
+    Atlas { path: PathBuf, reason: String },
     /// The recordings cannot support the requested analysis.
     #[error("recordings unusable: {0}")]
     Insufficient(String),

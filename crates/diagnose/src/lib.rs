@@ -7,6 +7,8 @@
 //! ([`report`]). [`truth`] writes synthetic recordings with one hidden mechanism, from models
 //! that share no code with [`models`]; [`tribo`] is the same loop for four-ball data.
 
+pub mod atlas_base;
+pub mod dem;
 pub mod diagnose;
 pub mod error;
 pub mod lm;

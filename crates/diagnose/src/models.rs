@@ -52,6 +52,8 @@ pub enum BaseKind {
     MeanField,
     /// Appendix A, eqs. (S1)–(S3): μ_p averaged over the distribution of contact 𝓛.
     MeanFieldExt,
+    /// The flow curves of an atlas directory, interpolated ([`crate::atlas_base`]).
+    Atlas,
 }
 
 impl BaseKind {
@@ -59,6 +61,7 @@ impl BaseKind {
         match self {
             BaseKind::MeanField => "meanfield",
             BaseKind::MeanFieldExt => "meanfield_ext",
+            BaseKind::Atlas => "atlas",
         }
     }
 }
@@ -208,6 +211,14 @@ impl Mechanism {
             Mechanism::ContactDistribution if base == BaseKind::MeanFieldExt => {
                 Err("already part of the meanfield_ext base model".into())
             }
+            // The atlas tabulates μ, φ, not μ_p and the closure μ_p → μ(I), so a spread of μ_p
+            // over contacts or grains cannot be re-averaged; an atlas of meanfield_ext or DEM
+            // curves already contains its model's spread.
+            Mechanism::ContactDistribution | Mechanism::CoatingHeterogeneity
+                if base == BaseKind::Atlas =>
+            {
+                Err("needs mu_p and the closure, which an atlas base does not expose".into())
+            }
             _ => Ok(()),
         }
     }
@@ -221,6 +232,11 @@ pub struct RheoFamily {
     pub delta_l: f64,
     law: FrictionLaw,
     ext: Option<ExtendedMeanField>,
+    /// The table of an atlas base ([`BaseKind::Atlas`]).
+    pub atlas: Option<std::sync::Arc<crate::atlas_base::AtlasTable>>,
+    /// A given closure (e.g. DEM-calibrated): the base then has 2 parameters (log10 𝓛*∞,
+    /// log10 B) instead of 9.
+    pub fixed_closure: Option<Closure>,
     gh_z: Vec<f64>,
     gh_w: Vec<f64>,
 }
@@ -297,6 +313,13 @@ impl RheoFamily {
         let law = FrictionLaw::new(MODEL_MU_DRY, MODEL_MU_LUB_INF, delta_l)?;
         let ext = match kind {
             BaseKind::MeanField => None,
+            BaseKind::Atlas => {
+                return Err(DiagnoseError::InvalidParameter {
+                    name: "kind".into(),
+                    value: "atlas".into(),
+                    reason: "an atlas base is built with RheoFamily::with_atlas".into(),
+                })
+            }
             BaseKind::MeanFieldExt => Some(ExtendedMeanField::new(
                 MeanField::new(law, Closure::paper_default()),
                 ContactDistribution::default(),
@@ -309,8 +332,81 @@ impl RheoFamily {
             delta_l,
             law,
             ext,
+            atlas: None,
+            fixed_closure: None,
             gh_z,
             gh_w,
+        })
+    }
+
+    /// A family whose base model is an atlas's interpolated flow curves (2 calibration
+    /// parameters: log10 𝓛*∞, log10 B). Its ΔL is the table's.
+    pub fn with_atlas(table: crate::atlas_base::AtlasTable) -> Result<RheoFamily> {
+        let mut f = RheoFamily::new(BaseKind::MeanField, table.delta_l)?;
+        f.kind = BaseKind::Atlas;
+        f.atlas = Some(std::sync::Arc::new(table));
+        Ok(f)
+    }
+
+    /// A mean-field family with a given closure (2 calibration parameters: log10 𝓛*∞, log10 B).
+    pub fn with_closure(kind: BaseKind, delta_l: f64, closure: Closure) -> Result<RheoFamily> {
+        let mut f = RheoFamily::new(kind, delta_l)?;
+        f.fixed_closure = Some(closure);
+        Ok(f)
+    }
+
+    /// Base parameters and closure for θ (9 parameters, or 2 with a fixed closure).
+    fn decode(&self, theta: &[f64]) -> Result<(BaseParams, Closure)> {
+        match &self.fixed_closure {
+            Some(c) => {
+                // The closure end values of BaseParams are unused with a fixed closure.
+                let ends = c.at(0.0);
+                let bp = BaseParams {
+                    l_star_inf: 10f64.powf(theta[0]),
+                    b_scale: 10f64.powf(theta[1]) * 1e-9,
+                    closure_zero: ends,
+                    closure_dry: ends,
+                };
+                Ok((bp, c.clone()))
+            }
+            None => {
+                let bp = BaseParams::decode(theta);
+                let c = self.closure(&bp)?;
+                Ok((bp, c))
+            }
+        }
+    }
+
+    /// Number of base parameters in θ (the mechanism's parameter follows them).
+    pub fn n_base(&self) -> usize {
+        if self.atlas.is_some() || self.fixed_closure.is_some() {
+            crate::atlas_base::ATLAS_BASE_NAMES.len()
+        } else {
+            BASE_NAMES.len()
+        }
+    }
+
+    /// μ, φ of the atlas base at one recorded condition, θ = (log10 𝓛*∞, log10 B/nm[, x]).
+    fn predict_atlas(
+        &self,
+        table: &crate::atlas_base::AtlasTable,
+        theta: &[f64],
+        mech: Option<(Mechanism, f64)>,
+        pt: &RheoPoint,
+    ) -> Result<Prediction> {
+        let mut i_eff = pt.i;
+        if let Some((Mechanism::WallSlip, s)) = mech {
+            let h = pt.h.unwrap_or(f64::INFINITY);
+            i_eff = pt.i / (1.0 + s * pt.d / h);
+        }
+        let (pp, b_tilde) = table.state(theta, pt)?;
+        let (mu, phi) = table.eval(pp, b_tilde, i_eff);
+        let (mu, phi) = post_mechanism(mech, pt, b_tilde, mu, phi);
+        Ok(Prediction {
+            mu,
+            phi,
+            mu_p: f64::NAN,
+            p_over_pstar: if pt.b > 0.0 { pp } else { f64::INFINITY },
         })
     }
 
@@ -392,22 +488,8 @@ impl RheoFamily {
             (mu_p, pp)
         };
         let cp = closure.at(mu_p);
-        let mut mu = mu_of_i(i_eff, &cp);
-        let mut phi = phi_of_i(i_eff, &cp);
-        match mech {
-            Some((Mechanism::Cohesion, fc_mn)) => {
-                let fc = fc_mn * 1e-3 * (pt.d / COHESION_D_REF) * (1.0 - (-b_tilde).exp());
-                let c = fc / (pt.p * pt.d * pt.d);
-                mu += mu * c;
-                phi -= COHESION_K_PHI * phi * c;
-            }
-            Some((Mechanism::ParticleStiffness, a)) => {
-                let k_inv = STIFFNESS_C_DELTA * a * (pt.p / STIFFNESS_P_REF).powf(2.0 / 3.0);
-                phi += 3.0 * phi * k_inv;
-                mu -= STIFFNESS_C_MU * mu * k_inv;
-            }
-            _ => {}
-        }
+        let (mu, phi) =
+            post_mechanism(mech, pt, b_tilde, mu_of_i(i_eff, &cp), phi_of_i(i_eff, &cp));
         Ok(Prediction {
             mu,
             phi,
@@ -424,9 +506,19 @@ impl RheoFamily {
         pts: &[RheoPoint],
         idx: &[usize],
     ) -> Result<Vec<f64>> {
-        let bp = BaseParams::decode(theta);
-        let closure = self.closure(&bp)?;
-        let m = mech.map(|m| (m, theta[BASE_NAMES.len()]));
+        if let Some(t) = &self.atlas {
+            let m = mech.map(|m| (m, theta[self.n_base()]));
+            let mut r = Vec::with_capacity(2 * idx.len());
+            for &k in idx {
+                let pt = &pts[k];
+                let pr = self.predict_atlas(t, theta, m, pt)?;
+                r.push((pt.mu - pr.mu) / pt.mu_err);
+                r.push((pt.phi - pr.phi) / pt.phi_err);
+            }
+            return Ok(r);
+        }
+        let (bp, closure) = self.decode(theta)?;
+        let m = mech.map(|m| (m, theta[self.n_base()]));
         let mut r = Vec::with_capacity(2 * idx.len());
         for &k in idx {
             let pt = &pts[k];
@@ -444,11 +536,43 @@ impl RheoFamily {
         mech: Option<Mechanism>,
         pts: &[RheoPoint],
     ) -> Result<Vec<Prediction>> {
-        let bp = BaseParams::decode(theta);
-        let closure = self.closure(&bp)?;
-        let m = mech.map(|m| (m, theta[BASE_NAMES.len()]));
+        if let Some(t) = &self.atlas {
+            let m = mech.map(|m| (m, theta[self.n_base()]));
+            return pts
+                .iter()
+                .map(|pt| self.predict_atlas(t, theta, m, pt))
+                .collect();
+        }
+        let (bp, closure) = self.decode(theta)?;
+        let m = mech.map(|m| (m, theta[self.n_base()]));
         pts.iter()
             .map(|pt| self.predict(&closure, &bp, m, pt))
             .collect()
     }
+}
+
+/// The mechanisms that act after the base model: cohesion (μ → μ(1 + C), φ → φ(1 − K_φ C)) and
+/// soft contacts (δ/d = a (P/P_ref)^{2/3}: φ → φ(1 + 3δ/d), μ → μ(1 − δ/d)).
+fn post_mechanism(
+    mech: Option<(Mechanism, f64)>,
+    pt: &RheoPoint,
+    b_tilde: f64,
+    mut mu: f64,
+    mut phi: f64,
+) -> (f64, f64) {
+    match mech {
+        Some((Mechanism::Cohesion, fc_mn)) => {
+            let fc = fc_mn * 1e-3 * (pt.d / COHESION_D_REF) * (1.0 - (-b_tilde).exp());
+            let c = fc / (pt.p * pt.d * pt.d);
+            mu += mu * c;
+            phi -= COHESION_K_PHI * phi * c;
+        }
+        Some((Mechanism::ParticleStiffness, a)) => {
+            let k_inv = STIFFNESS_C_DELTA * a * (pt.p / STIFFNESS_P_REF).powf(2.0 / 3.0);
+            phi += 3.0 * phi * k_inv;
+            mu -= STIFFNESS_C_MU * mu * k_inv;
+        }
+        _ => {}
+    }
+    (mu, phi)
 }

@@ -1,5 +1,6 @@
 //! The flow-curve [`Problem`]: recordings + candidate family + mechanism library.
 
+use crate::atlas_base::AtlasTable;
 use crate::diagnose::{Candidate, Problem};
 use crate::error::Result;
 use crate::lm::ParamSpec;
@@ -13,6 +14,10 @@ pub struct RheoProblem {
     pub points: Vec<RheoPoint>,
     /// The library, in candidate order.
     pub mechanisms: Vec<Mechanism>,
+    /// Calibration box of an atlas base (log10 𝓛*∞, log10 B/nm); `None` for the mean-field.
+    atlas_specs: Option<Vec<ParamSpec>>,
+    /// Where a fixed closure came from (for the model label).
+    closure_label: Option<String>,
 }
 
 impl RheoProblem {
@@ -21,6 +26,40 @@ impl RheoProblem {
             family: RheoFamily::new(kind, delta_l)?,
             points,
             mechanisms: Mechanism::ALL.to_vec(),
+            atlas_specs: None,
+            closure_label: None,
+        })
+    }
+
+    /// Flow curves against the mean-field with a given closure (e.g. `sweep calibrate`'s
+    /// DEM-calibrated table): 2 free parameters, log10 𝓛*∞ and log10 B, with the mean-field's
+    /// bounds.
+    pub fn with_closure(
+        kind: BaseKind,
+        delta_l: f64,
+        closure: sweep_physics::Closure,
+        label: &str,
+        points: Vec<RheoPoint>,
+    ) -> Result<RheoProblem> {
+        Ok(RheoProblem {
+            family: RheoFamily::with_closure(kind, delta_l, closure)?,
+            points,
+            mechanisms: Mechanism::ALL.to_vec(),
+            atlas_specs: Some(base_specs()[..2].to_vec()),
+            closure_label: Some(label.to_string()),
+        })
+    }
+
+    /// Flow curves against an atlas base: refuses (naming the rows or the range) recordings
+    /// that no calibration maps inside the atlas's grid.
+    pub fn with_atlas(table: AtlasTable, points: Vec<RheoPoint>) -> Result<RheoProblem> {
+        let specs = table.calibration_box(&points)?.to_vec();
+        Ok(RheoProblem {
+            family: RheoFamily::with_atlas(table)?,
+            points,
+            mechanisms: Mechanism::ALL.to_vec(),
+            atlas_specs: Some(specs),
+            closure_label: None,
         })
     }
 
@@ -122,6 +161,23 @@ impl Problem for RheoProblem {
     }
 
     fn model_label(&self) -> String {
+        if let Some(l) = &self.closure_label {
+            return format!(
+                "{} with the closure {l} (Delta_L = {} fixed; free: log10 L*_inf, log10 B)",
+                self.family.kind.name(),
+                self.family.delta_l
+            );
+        }
+        if let Some(t) = &self.family.atlas {
+            return format!(
+                "atlas {} (model {}, Delta_L = {}, mu_dry = {}, mu_lub_inf = {}; multilinear in ln P/P*, b_tilde, Delta_L, ln I)",
+                t.path.display(),
+                t.model,
+                t.delta_l,
+                t.mu_dry,
+                t.mu_lub_inf
+            );
+        }
         format!(
             "{} (Delta_L = {} fixed)",
             self.family.kind.name(),
@@ -138,10 +194,29 @@ impl Problem for RheoProblem {
     }
 
     fn base_specs(&self) -> Vec<ParamSpec> {
-        base_specs()
+        match &self.atlas_specs {
+            Some(s) => s.clone(),
+            None => base_specs(),
+        }
     }
 
     fn base_starts(&self, idx: &[usize]) -> Vec<Vec<f64>> {
+        if self.closure_label.is_some() {
+            // The mean-field's multi-start over (𝓛*∞, B).
+            return (0..17)
+                .flat_map(|kl| [1.3, 1.8, 2.2, 2.6].map(|lb| vec![-11.0 + 0.5 * kl as f64, lb]))
+                .collect();
+        }
+        if let Some(s) = &self.atlas_specs {
+            // A 9 x 4 grid over the calibration box (its interior: the edges are refits' bounds).
+            let at = |sp: &ParamSpec, k: usize, n: usize| {
+                sp.lo + (sp.hi - sp.lo) * (k as f64 + 0.5) / n as f64
+            };
+            return (0..9)
+                .flat_map(|kl| (0..4).map(move |kb| (kl, kb)))
+                .map(|(kl, kb)| vec![at(&s[0], kl, 9), at(&s[1], kb, 4)])
+                .collect();
+        }
         let pts: Vec<&RheoPoint> = idx.iter().map(|k| &self.points[*k]).collect();
         let dry: Vec<&&RheoPoint> = pts.iter().filter(|p| p.b == 0.0).collect();
         let min_mu = |v: &[&&RheoPoint]| v.iter().map(|p| p.mu).fold(f64::INFINITY, f64::min);
@@ -261,6 +336,31 @@ impl Problem for RheoProblem {
         }
         folds
     }
+}
+
+/// Runs the whole loop on flow curves against the mean-field with a given closure.
+pub fn diagnose_rheology_closure(
+    points: Vec<RheoPoint>,
+    kind: BaseKind,
+    delta_l: f64,
+    closure: sweep_physics::Closure,
+    label: &str,
+    profile: bool,
+) -> Result<(RheoProblem, crate::diagnose::Diagnosis)> {
+    let pb = RheoProblem::with_closure(kind, delta_l, closure, label, points)?;
+    let d = crate::diagnose::run(&pb, &|t, m, r| pb.locate(t, m, r), profile)?;
+    Ok((pb, d))
+}
+
+/// Runs the whole loop on flow curves against an atlas base.
+pub fn diagnose_rheology_atlas(
+    points: Vec<RheoPoint>,
+    table: AtlasTable,
+    profile: bool,
+) -> Result<(RheoProblem, crate::diagnose::Diagnosis)> {
+    let pb = RheoProblem::with_atlas(table, points)?;
+    let d = crate::diagnose::run(&pb, &|t, m, r| pb.locate(t, m, r), profile)?;
+    Ok((pb, d))
 }
 
 /// Runs the whole loop on flow curves.

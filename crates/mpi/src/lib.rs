@@ -23,6 +23,7 @@
 
 pub mod abort;
 pub mod backend;
+pub mod dem;
 pub mod schedule;
 pub mod transport;
 pub mod wire;

@@ -47,4 +47,27 @@ pub enum PhysicsError {
         /// What went wrong.
         reason: String,
     },
+    /// A DEM point given to the closure calibration ([`crate::closure_fit`]) is invalid or not
+    /// steady. `index` is the 0-based index into the points passed.
+    #[error("calibration point {index}, field `{field}` = {value}: {reason}")]
+    CalibrationPoint {
+        /// 0-based index of the point.
+        index: usize,
+        /// Field name (`i`, `mu`, `mu_stderr`, `phi`, `phi_stderr`, `steady`).
+        field: &'static str,
+        /// The rejected value (1 or 0 for `steady`).
+        value: f64,
+        /// Why it was rejected.
+        reason: String,
+    },
+    /// The calibration data cannot determine a closure parameter (too few points, an inertial
+    /// number range too narrow, singular normal equations, a fit running to a bound).
+    #[error("calibration cannot determine `{parameter}`: {reason}")]
+    CalibrationUndetermined {
+        /// The closure parameter (`mu_c`, `mu_d`, `I0`, `phi_c`, `phi_m`) or law (`mu(I)`,
+        /// `phi(I)`) concerned.
+        parameter: &'static str,
+        /// Why.
+        reason: String,
+    },
 }

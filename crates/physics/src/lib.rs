@@ -8,6 +8,7 @@
 //! `log` in the paper is the natural logarithm: eq. (7) inverts eq. (6) with `exp`.
 
 pub mod closure;
+pub mod closure_fit;
 pub mod defaults;
 pub mod error;
 pub mod friction;

@@ -57,6 +57,8 @@ fn run_dem(a: DemBenchArgs) -> anyhow::Result<ExitCode> {
         min_strain: 0.0,
         window_strain: a.strain,
         strain_budget: a.strain,
+        // Timed at full speed from the start, as the LAMMPS input does.
+        ramp_strain: 0.0,
         seed: a.seed,
         threads: a.threads,
         ..ShearConfig::default()

@@ -3,7 +3,11 @@
 use std::process::ExitCode;
 
 use anyhow::{bail, Context};
-use sweep_dem::shear::{compact, shear, Cohesion, FrictionModel, ShearConfig};
+use std::sync::Arc;
+use std::time::Instant;
+
+use sweep_dem::exchange::Exchange;
+use sweep_dem::shear::{compact_on, shear_on, Cohesion, FrictionModel, ShearConfig};
 
 /// Arguments of `sweep dem-point`.
 #[derive(clap::Args)]
@@ -95,12 +99,62 @@ pub fn run(a: DemPointArgs) -> anyhow::Result<ExitCode> {
         cohesion: a.pull_off_n.map(|f| Cohesion { pull_off_n: f }),
         ..ShearConfig::default()
     };
-    let packing = compact(&cfg).context("compaction")?;
-    let m = shear(&cfg, &packing).context("shear")?;
-    let fit = m
-        .contact_fit
-        .map(|f| serde_json::json!({"alpha": f.alpha, "beta": f.beta, "peak": f.peak}));
-    let line = serde_json::json!({
+    match mpi_ranks_from_env() {
+        Some(n) if n > 1 => run_on_ranks(&a, &cfg, n),
+        _ => run_point(&a, &cfg, None).map(|line| {
+            println!("{line}");
+            ExitCode::SUCCESS
+        }),
+    }
+}
+
+/// Ranks of the MPI job this process was started in, from the launcher's environment
+/// (OpenMPI's `mpirun`, MPICH/Hydra and Slurm's PMI).
+fn mpi_ranks_from_env() -> Option<usize> {
+    ["OMPI_COMM_WORLD_SIZE", "PMI_SIZE", "PMIX_SIZE"]
+        .iter()
+        .find_map(|k| std::env::var(k).ok()?.parse().ok())
+}
+
+/// `mpirun -n N sweep dem-point ...`: one point, one slab per rank; rank 0 prints the line.
+#[cfg(feature = "mpi")]
+fn run_on_ranks(a: &DemPointArgs, cfg: &ShearConfig, n: usize) -> anyhow::Result<ExitCode> {
+    let out = sweep_mpi::dem::with_world(|x, rank| {
+        let r = run_point(a, cfg, Some(x));
+        (rank, r)
+    })
+    .context("starting MPI")?;
+    match out {
+        (0, Ok(mut line)) => {
+            line["ranks"] = serde_json::json!(n);
+            println!("{line}");
+            Ok(ExitCode::SUCCESS)
+        }
+        (_, Ok(_)) => Ok(ExitCode::SUCCESS),
+        // Every rank stops with the same error; rank 0 reports it.
+        (0, Err(e)) => Err(e),
+        (_, Err(_)) => Ok(ExitCode::FAILURE),
+    }
+}
+
+#[cfg(not(feature = "mpi"))]
+fn run_on_ranks(_: &DemPointArgs, _: &ShearConfig, n: usize) -> anyhow::Result<ExitCode> {
+    bail!(
+        "started as one of {n} MPI ranks, but this sweep was built without MPI: every rank would run the whole point; rebuild with `cargo build --release --features mpi` or run without mpirun"
+    )
+}
+
+/// Compacts and shears one point (over the ranks of `exchange` when given); the JSON line.
+fn run_point(
+    a: &DemPointArgs,
+    cfg: &ShearConfig,
+    exchange: Option<Arc<dyn Exchange>>,
+) -> anyhow::Result<serde_json::Value> {
+    let packing = compact_on(cfg, exchange.clone()).context("compaction")?;
+    let t0 = Instant::now();
+    let m = shear_on(cfg, &packing, exchange).context("shear")?;
+    let shear_s = t0.elapsed().as_secs_f64();
+    let mut line = serde_json::json!({
         "pressure_pa": a.pressure_pa,
         "inertial_number": a.inertial_number,
         "friction": a.friction,
@@ -108,6 +162,25 @@ pub fn run(a: DemPointArgs) -> anyhow::Result<ExitCode> {
         "b_tilde": a.b_tilde,
         "delta_l": a.delta_l,
         "seed": a.seed,
+        "threads": a.threads,
+        "shear_seconds": shear_s,
+        "seconds_per_strain": shear_s / m.strain,
+    });
+    for (key, v) in measurement_json(&m, packing.phi) {
+        line[key] = v;
+    }
+    Ok(line)
+}
+
+/// The measured fields of one DEM point as JSON (shared by `dem-point` and `calibrate`).
+pub(crate) fn measurement_json(
+    m: &sweep_dem::shear::ShearMeasurement,
+    packing_phi: f64,
+) -> serde_json::Map<String, serde_json::Value> {
+    let fit = m
+        .contact_fit
+        .map(|f| serde_json::json!({"alpha": f.alpha, "beta": f.beta, "peak": f.peak}));
+    let v = serde_json::json!({
         "mu": m.mu,
         "mu_stderr": m.mu_stderr,
         "phi": m.phi,
@@ -123,8 +196,10 @@ pub fn run(a: DemPointArgs) -> anyhow::Result<ExitCode> {
         "contact_fit": fit,
         "dt_s": m.dt,
         "gap_m": m.gap_m,
-        "packing_phi": packing.phi,
+        "packing_phi": packing_phi,
     });
-    println!("{line}");
-    Ok(ExitCode::SUCCESS)
+    match v {
+        serde_json::Value::Object(o) => o,
+        _ => unreachable!("a JSON object literal"),
+    }
 }

@@ -26,9 +26,18 @@ pub struct DiagnoseArgs {
     /// Skip rows with a bad cell (reported) instead of failing.
     #[arg(long)]
     pub skip_bad_rows: bool,
-    /// Width of the contact lubrication transition ΔL, from tribology (held fixed).
-    #[arg(long, default_value_t = 0.9)]
-    pub delta_l: f64,
+    /// Width of the contact lubrication transition ΔL, from tribology (held fixed; default 0.9).
+    /// With an atlas base: the ΔL at which the atlas is read (default: its only level).
+    #[arg(long)]
+    pub delta_l: Option<f64>,
+    /// A closure table (CSV: mu_p, mu_c, mu_d, I0, phi_c, phi_m, e.g. from `sweep calibrate`) to
+    /// use instead of calibrating the closure's end values: the base model then has 2 free
+    /// parameters (log10 L*_inf, log10 B). Mean-field bases only.
+    #[arg(long)]
+    pub closure: Option<PathBuf>,
+    /// With an atlas base holding several models (meanfield, meanfield_ext, dem): which one.
+    #[arg(long)]
+    pub atlas_model: Option<String>,
     /// Wald intervals only (skip the profile-likelihood interval of the accepted parameter).
     #[arg(long)]
     pub wald: bool,
@@ -40,24 +49,49 @@ pub fn run(args: DiagnoseArgs) -> anyhow::Result<ExitCode> {
     let (diag, errors, skipped, figures) = match recs {
         Recordings::Rheology(r) => {
             let kind = match args.model.as_str() {
-                "meanfield" => BaseKind::MeanField,
-                "meanfield_ext" => BaseKind::MeanFieldExt,
-                other => {
-                    let p = std::path::Path::new(other);
-                    if p.is_dir() {
-                        anyhow::bail!(
-                            "--model {other}: diagnosing against an atlas directory is not supported yet; use meanfield or meanfield_ext"
-                        );
-                    }
-                    anyhow::bail!("--model {other}: expected meanfield, meanfield_ext or an existing atlas directory");
-                }
+                "meanfield" => Some(BaseKind::MeanField),
+                "meanfield_ext" => Some(BaseKind::MeanFieldExt),
+                other if std::path::Path::new(other).is_dir() => None,
+                other => anyhow::bail!(
+                    "--model {other}: expected meanfield, meanfield_ext or an existing atlas directory"
+                ),
             };
-            let (pb, d) = sweep_diagnose::rheo::diagnose_rheology(
-                r.points.clone(),
-                kind,
-                args.delta_l,
-                !args.wald,
-            )
+            let (pb, d) = match (kind, &args.closure) {
+                (Some(kind), Some(path)) => {
+                    let closure = recordings::read_closure_csv(path)
+                        .with_context(|| format!("--closure {}", path.display()))?;
+                    sweep_diagnose::rheo::diagnose_rheology_closure(
+                        r.points.clone(),
+                        kind,
+                        args.delta_l.unwrap_or(0.9),
+                        closure,
+                        &path.display().to_string(),
+                        !args.wald,
+                    )
+                }
+                (None, Some(_)) => anyhow::bail!(
+                    "--closure applies to the meanfield and meanfield_ext bases; an atlas has its own closure"
+                ),
+                (Some(kind), None) => sweep_diagnose::rheo::diagnose_rheology(
+                    r.points.clone(),
+                    kind,
+                    args.delta_l.unwrap_or(0.9),
+                    !args.wald,
+                ),
+                (None, None) => {
+                    let table = sweep_diagnose::atlas_base::AtlasTable::load(
+                        std::path::Path::new(&args.model),
+                        args.atlas_model.as_deref(),
+                        args.delta_l,
+                    )
+                    .with_context(|| format!("--model {}", args.model))?;
+                    sweep_diagnose::rheo::diagnose_rheology_atlas(
+                        r.points.clone(),
+                        table,
+                        !args.wald,
+                    )
+                }
+            }
             .with_context(|| format!("diagnosing {source}"))?;
             let figs = if args.report.is_some() {
                 pb.figures(&d)?

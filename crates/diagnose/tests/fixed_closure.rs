@@ -1,0 +1,92 @@
+//! `sweep diagnose --closure FILE`: the mean-field with a given closure table (as
+//! `sweep calibrate` writes from DEM runs), 2 free parameters. The table is the truth's closure
+//! sampled at 11 values of μ_p (the diagnosis interpolates it by PCHIP), the recordings come from
+//! the synthetic truth (`truth.rs`).
+
+use sweep_diagnose::models::{BaseKind, CLOSURE_K2};
+use sweep_diagnose::recordings::read_closure_csv;
+use sweep_diagnose::rheo::diagnose_rheology_closure;
+use sweep_diagnose::truth::{synth_rheology, Campaign, Hidden, TruthMaterial};
+use sweep_physics::{Closure, ClosureParams};
+
+fn write_table(path: &std::path::Path, m: &TruthMaterial) {
+    let cp = |a: [f64; 5]| ClosureParams {
+        mu_c: a[0],
+        mu_d: a[1],
+        i0: a[2],
+        phi_c: a[3],
+        phi_m: a[4],
+    };
+    let c = Closure::sigmoid(cp(m.zero), cp(m.dry), 0.5, CLOSURE_K2.sqrt()).unwrap();
+    let mut text = String::from("# truth closure\nmu_p,mu_c,mu_d,I0,phi_c,phi_m,mu_c_se\n");
+    for k in 0..=10 {
+        let mu_p = 0.05 * k as f64;
+        let p = c.at(mu_p);
+        text += &format!(
+            "{mu_p},{},{},{},{},{},0.01\n",
+            p.mu_c, p.mu_d, p.i0, p.phi_c, p.phi_m
+        );
+    }
+    std::fs::write(path, text).unwrap();
+}
+
+#[test]
+fn fixed_closure_calibrates_two_parameters_and_finds_the_spread() {
+    let tmp = tempfile::tempdir().unwrap();
+    let path = tmp.path().join("closure.csv");
+    let m = TruthMaterial::default();
+    write_table(&path, &m);
+    let closure = read_closure_csv(&path).unwrap();
+    let c = Campaign::default();
+
+    let pts = synth_rheology(Hidden::None, &m, &c, 7);
+    let (_, d) =
+        diagnose_rheology_closure(pts, BaseKind::MeanField, 0.9, closure.clone(), "t", false)
+            .unwrap();
+    assert_eq!(d.mechanism, "none", "{}", d.statement);
+    assert_eq!(d.base_parameters.len(), 2);
+    assert_eq!(d.dof_before, d.n_residuals - 2);
+    assert!(d.chi2_dof_before < 1.3, "{}", d.chi2_dof_before);
+    let ls = &d.base_parameters["log10_L_star_inf"];
+    let lb = &d.base_parameters["log10_B_nm"];
+    eprintln!(
+        "null: chi2/dof {:.3}, log10 L* {:.4} ± {:.4}, log10 B {:.4} ± {:.4}",
+        d.chi2_dof_before, ls.value, ls.stderr, lb.value, lb.stderr
+    );
+    assert!((ls.value - m.l_star_inf.log10()).abs() < 4.0 * ls.stderr.max(0.01));
+    assert!((lb.value - (m.b_scale * 1e9).log10()).abs() < 4.0 * lb.stderr.max(0.005));
+
+    let x = Hidden::documented_strength("contact_distribution").unwrap();
+    let pts = synth_rheology(
+        Hidden::from_name("contact_distribution", x).unwrap(),
+        &m,
+        &c,
+        8,
+    );
+    let (_, d) =
+        diagnose_rheology_closure(pts, BaseKind::MeanField, 0.9, closure, "t", true).unwrap();
+    assert_eq!(d.mechanism, "contact_distribution", "{}", d.statement);
+    let ci = d.parameters["sigma_L"]["ci95"].as_array().unwrap().clone();
+    let (lo, hi) = (ci[0].as_f64().unwrap(), ci[1].as_f64().unwrap());
+    eprintln!(
+        "sigma_L {x}: [{lo:.3}, {hi:.3}], chi2/dof {:.3} -> {:.3}",
+        d.chi2_dof_before, d.chi2_dof_after
+    );
+    assert!(lo <= x && x <= hi, "{x} not in [{lo}, {hi}]");
+}
+
+#[test]
+fn closure_table_errors_name_row_and_column() {
+    let tmp = tempfile::tempdir().unwrap();
+    let path = tmp.path().join("c.csv");
+    std::fs::write(&path, "mu_p,mu_c,mu_d,I0,phi_c\n0.1,0.3,0.6,0.3,0.6\n").unwrap();
+    let e = read_closure_csv(&path).unwrap_err().to_string();
+    assert!(e.contains("missing required column `phi_m`"), "{e}");
+    std::fs::write(
+        &path,
+        "mu_p,mu_c,mu_d,I0,phi_c,phi_m\n0.1,0.3,0.6,0.3,0.6,0.5\n0.5,abc,0.7,0.3,0.58,0.48\n",
+    )
+    .unwrap();
+    let e = read_closure_csv(&path).unwrap_err().to_string();
+    assert!(e.contains("row 2") && e.contains("`mu_c`"), "{e}");
+}
