@@ -182,3 +182,53 @@ fn energy_conserved_elastic_frictionless() {
         (e1 - e0) / e0
     );
 }
+
+/// A grain hanging under a frozen grain with adhesion: pulled away by a body force m·g, it stays
+/// attached at the overlap where the Hertz force balances F_c − m g when F_c > m g, and comes
+/// off when F_c < m g (issue 5, item 2: the optional adhesive force with pull-off F_c).
+fn hang(pull_off: Option<f64>, g_up: f64) -> Option<(f64, f64)> {
+    let r = 0.5 * D;
+    let ps = vec![
+        grain(0, r, [5.0 * D, 5.0 * D, 5.0 * D], [0.0; 3], Kind::Frozen),
+        grain(
+            1,
+            r,
+            [5.0 * D, 5.0 * D, 5.0 * D + 2.0 * r - 1e-7],
+            [0.0; 3],
+            Kind::Mobile,
+        ),
+    ];
+    let cfg = EngineConfig {
+        pull_off,
+        gravity: [0.0, 0.0, g_up],
+        ..engine_cfg(0.2, 2e-6)
+    };
+    let mut eng = Engine::new(cfg, ConstantFriction(0.5), ps, None).unwrap();
+    eng.run(20_000).unwrap();
+    let mut contact = None;
+    eng.for_each_contact(|c| contact = Some((c.overlap, c.normal_force)));
+    contact
+}
+
+#[test]
+fn adhesion_holds_below_the_pull_off_force_and_releases_above() {
+    let r = 0.5 * D;
+    let m = RHO * 4.0 / 3.0 * std::f64::consts::PI * r.powi(3);
+    let g_up = 100.0;
+    let weight = m * g_up;
+    // F_c = 2 m g: attached, Hertz force = F_c − m g at δ* = ((F_c − m g)/K)^{2/3}.
+    let (delta, f_n) = hang(Some(2.0 * weight), g_up).expect("attached");
+    let k = 4.0 / 3.0 * Material::default().e_star() * (0.5 * r).sqrt();
+    let delta_star = (weight / k).powf(2.0 / 3.0);
+    assert!(
+        (f_n / weight - 1.0).abs() < 1e-3,
+        "elastic force {f_n} vs F_c - m g = {weight}"
+    );
+    assert!(
+        (delta / delta_star - 1.0).abs() < 1e-3,
+        "{delta} vs {delta_star}"
+    );
+    // F_c = m g / 2, or no adhesion: the grain comes off.
+    assert_eq!(hang(Some(0.5 * weight), g_up), None);
+    assert_eq!(hang(None, g_up), None);
+}
