@@ -1084,22 +1084,15 @@ impl<F: ContactFriction> TeamCtx<'_, F> {
             return self.barrier.wait();
         };
         let me = mine[0].0;
-        let n = x.size();
-        let out: Vec<Vec<u8>> = {
-            let ob = lock(&self.outboxes[me]);
-            (0..n)
-                .map(|r| {
-                    let mut w = Writer::new();
-                    w.f64(f64::from_bits(self.max_disp[me].load(Ordering::Relaxed)));
-                    for sl in ob.iter().filter(|s| s.dest == r) {
-                        for st in &sl.states {
-                            write_state(&mut w, st);
-                        }
-                    }
-                    w.0
-                })
-                .collect()
-        };
+        let max_disp = f64::from_bits(self.max_disp[me].load(Ordering::Relaxed));
+        let out = self.per_destination(x, me, |w, sl| match sl {
+            None => w.f64(max_disp),
+            Some(sl) => {
+                for st in &sl.states {
+                    write_state(w, st);
+                }
+            }
+        });
         for (src, m) in x.all_to_all(out).iter().enumerate() {
             if src == me {
                 continue;
@@ -1114,6 +1107,27 @@ impl<F: ContactFriction> TeamCtx<'_, F> {
             }
         }
         true
+    }
+
+    /// One message per destination rank from this rank's outbox: `f(w, list)` is called once
+    /// with `None` (the message header) and then with every send list for that destination.
+    fn per_destination(
+        &self,
+        x: &dyn Exchange,
+        me: usize,
+        f: impl Fn(&mut Writer, Option<&SendList>),
+    ) -> Vec<Vec<u8>> {
+        let ob = lock(&self.outboxes[me]);
+        (0..x.size())
+            .map(|r| {
+                let mut w = Writer::new();
+                f(&mut w, None);
+                for sl in ob.iter().filter(|s| s.dest == r) {
+                    f(&mut w, Some(sl));
+                }
+                w.0
+            })
+            .collect()
     }
 
     /// After emigration: every slab's migrants reach their new owner.
@@ -1151,21 +1165,11 @@ impl<F: ContactFriction> TeamCtx<'_, F> {
             return self.barrier.wait();
         };
         let me = mine[0].0;
-        let n = x.size();
-        let out: Vec<Vec<u8>> = {
-            let ob = lock(&self.outboxes[me]);
-            (0..n)
-                .map(|r| {
-                    let mut w = Writer::new();
-                    for sl in ob.iter().filter(|s| s.dest == r) {
-                        for rec in &sl.records {
-                            write_record(&mut w, rec);
-                        }
-                    }
-                    w.0
-                })
-                .collect()
-        };
+        let out = self.per_destination(x, me, |w, sl| {
+            for rec in sl.map_or(&[][..], |sl| &sl.records[..]) {
+                write_record(w, rec);
+            }
+        });
         for (src, m) in x.all_to_all(out).iter().enumerate() {
             if src == me {
                 continue;

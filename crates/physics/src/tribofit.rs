@@ -8,7 +8,7 @@
 
 use crate::check::{non_negative, positive};
 use crate::friction::FrictionLaw;
-use crate::linalg::cholesky_solve;
+use crate::linalg::{cholesky_solve, levenberg_marquardt, normal_equations};
 use crate::PhysicsError;
 
 /// One tribology measurement (SI units).
@@ -221,21 +221,6 @@ impl Problem<'_> {
     }
 }
 
-fn normal_equations(jac: &[Vec<f64>], res: &[f64]) -> (Vec<Vec<f64>>, Vec<f64>) {
-    let p = jac.len();
-    let mut a = vec![vec![0.0; p]; p];
-    let mut g = vec![0.0; p];
-    for i in 0..p {
-        for j in 0..=i {
-            let s: f64 = jac[i].iter().zip(&jac[j]).map(|(x, y)| x * y).sum();
-            a[i][j] = s;
-            a[j][i] = s;
-        }
-        g[i] = jac[i].iter().zip(res).map(|(x, y)| x * y).sum();
-    }
-    (a, g)
-}
-
 const PARAM_NAMES: [&str; 5] = ["l_star_inf", "delta_l", "mu_dry", "mu_lub_inf", "b_scale"];
 
 /// Fits eq. (8) to `samples`. Errors name the sample and field for bad data, or explain why the
@@ -338,64 +323,25 @@ pub fn fit_tribology(
             best.1
         }
     };
-    let mut rss = prob
-        .residuals(&theta, &mut res)
-        .ok_or_else(|| PhysicsError::Fit {
-            reason: "initial parameters are not admissible (need 0 <= mu_lub_inf < mu_dry)".into(),
-        })?;
-    let p = theta.len();
-    let mut jac = vec![vec![0.0; n]; p];
-    let mut lambda = 1e-3;
-    let mut iterations = 0;
-    let mut trial_res = vec![0.0; n];
-    while iterations < cfg.max_iterations {
-        iterations += 1;
-        if !prob.jacobian(&theta, &mut jac) {
-            break;
-        }
-        let (a, g) = normal_equations(&jac, &res);
-        let dmax = (0..p).map(|i| a[i][i]).fold(0.0, f64::max);
-        let mut improved = false;
-        let mut converged = false;
-        for _ in 0..30 {
-            let mut damped = a.clone();
-            for i in 0..p {
-                damped[i][i] += lambda * a[i][i].max(1e-12 * dmax).max(1e-300);
-            }
-            let neg_g: Vec<f64> = g.iter().map(|x| -x).collect();
-            let Some(step) = cholesky_solve(&damped, &neg_g) else {
-                lambda *= 10.0;
-                continue;
-            };
-            let trial: Vec<f64> = theta.iter().zip(&step).map(|(t, s)| t + s).collect();
-            match prob.residuals(&trial, &mut trial_res) {
-                Some(new_rss) if new_rss <= rss => {
-                    let rel = (rss - new_rss) / rss.max(1e-300);
-                    let small_step = step
-                        .iter()
-                        .zip(&theta)
-                        .all(|(s, t)| s.abs() <= 1e-10 * (1.0 + t.abs()));
-                    theta = trial;
-                    std::mem::swap(&mut res, &mut trial_res);
-                    rss = new_rss;
-                    lambda = (lambda / 3.0).max(1e-12);
-                    improved = true;
-                    converged = rel < 1e-14 || small_step;
-                    break;
-                }
-                _ => lambda *= 4.0,
-            }
-        }
-        if !improved || converged {
-            break;
-        }
-    }
-    // Covariance at the solution.
-    if !prob.jacobian(&theta, &mut jac) {
+    if prob.residuals(&theta, &mut res).is_none() {
         return Err(PhysicsError::Fit {
-            reason: "the solution lies on the boundary of the admissible set".into(),
+            reason: "initial parameters are not admissible (need 0 <= mu_lub_inf < mu_dry)".into(),
         });
     }
+    let p = theta.len();
+    // A trial point is admissible when both its residuals and its Jacobian exist (the numerical
+    // Jacobian steps must stay inside the admissible set).
+    let eval = |th: &[f64], r: &mut [f64], jac: &mut [Vec<f64>]| {
+        prob.residuals(th, r).is_some() && prob.jacobian(th, jac)
+    };
+    let out = levenberg_marquardt(theta, n, cfg.max_iterations, eval).ok_or_else(|| {
+        PhysicsError::Fit {
+            reason: "the starting point lies on the boundary of the admissible set".into(),
+        }
+    })?;
+    let (theta, rss, jac, iterations) = (out.theta, out.chi2, out.jac, out.iterations);
+    let rss_check = prob.residuals(&theta, &mut res);
+    debug_assert!(rss_check.is_some());
     let (a, _) = normal_equations(&jac, &res);
     let s2 = rss / (n - p) as f64;
     let mut se = vec![0.0; p];

@@ -131,9 +131,13 @@ fn run_on_ranks(a: &DemPointArgs, cfg: &ShearConfig, n: usize) -> anyhow::Result
             Ok(ExitCode::SUCCESS)
         }
         (_, Ok(_)) => Ok(ExitCode::SUCCESS),
-        // Every rank stops with the same error; rank 0 reports it.
+        // Every rank stops with the same error. Each says so before exiting: mpirun may kill
+        // rank 0 as soon as another rank exits non-zero, before rank 0 has printed.
         (0, Err(e)) => Err(e),
-        (_, Err(_)) => Ok(ExitCode::FAILURE),
+        (rank, Err(e)) => {
+            eprintln!("Error (rank {rank} of {n}): {e:#}");
+            Ok(ExitCode::FAILURE)
+        }
     }
 }
 
