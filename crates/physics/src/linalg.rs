@@ -71,7 +71,7 @@ pub struct LmOutcome {
 }
 
 /// A small Levenberg–Marquardt (Marquardt's diagonal scaling) for `n` weighted residuals.
-/// `eval(θ, r, J)` fills r_k and the param-major Jacobian J[j][k] and returns `false` when θ
+/// `eval(θ, r, J)` fills r_k and the param-major Jacobian `J[j][k]` and returns `false` when θ
 /// is outside the admissible set. `None` when the start itself is not admissible.
 pub fn levenberg_marquardt<F>(
     mut theta: Vec<f64>,
