@@ -1784,7 +1784,6 @@ impl Domain {
         for (dest, sl) in ob.iter_mut().enumerate() {
             sl.dest = dest;
             sl.indices.clear();
-            sl.shifts.clear();
             sl.records.clear();
             sl.states.clear();
         }
@@ -1807,7 +1806,6 @@ impl Domain {
                         (xs >= x0 - geom.halo && xs < x0) || (xs >= x1 && xs < x1 + geom.halo);
                     if in_halo {
                         sl.indices.push(i as u32);
-                        sl.shifts.push(shift);
                         let st = GhostState {
                             pos: self.pos[i],
                             vel: self.vel[i],
@@ -2177,8 +2175,9 @@ impl Domain {
                         });
                     }
                 }
-                Kind::Rigid | Kind::Frozen => {
-                    if self.kind[i] == Kind::Rigid {
+                // Wall grains publish their contact force for the id-ordered sums.
+                wall => {
+                    if wall == Kind::Rigid {
                         self.vel[i] = rigid_v;
                     }
                     let b = 3 * self.id[i] as usize;

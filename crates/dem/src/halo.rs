@@ -93,8 +93,6 @@ pub struct SendList {
     pub dest: usize,
     /// Indices of the sent grains in the sender's owned list (fixed between rebuilds).
     pub indices: Vec<u32>,
-    /// Periodic shift (m) applied to the binning x of each sent grain.
-    pub shifts: Vec<f64>,
     /// Rebuild message.
     pub records: Vec<GhostRecord>,
     /// Per-step message, same order as `indices`.

@@ -1,4 +1,6 @@
 //! Bitwise-identical trajectories for 1, 2 and 3 threads (issue 5, item 6).
+mod common;
+use common::sheared_small_cell;
 use sweep_dem::shear::*;
 use sweep_dem::*;
 
@@ -42,33 +44,13 @@ fn shear_cell_is_bitwise_identical_for_1_2_3_threads() {
 #[test]
 fn engine_positions_bitwise_identical_across_threads() {
     // Direct engine check: all positions and velocities after N steps, compared bit for bit.
-    let base = ShearConfig {
-        cell_x_d: 9.0,
-        cell_y_d: 5.0,
-        height_d: 3.0,
-        ..ShearConfig::default()
-    };
-    let pack = compact(&base).unwrap();
+    let (cfg0, ps, rigid) = sheared_small_cell();
     let run = |threads: usize| {
         let cfg = EngineConfig {
-            box_x: pack.box_xy[0],
-            box_y: pack.box_xy[1],
-            dt: pack.dt,
             threads,
-            ..EngineConfig::default()
+            ..cfg0.clone()
         };
-        let mut ps = pack.particles.clone();
-        // Give the flowing grains a shear-like velocity field so that grains migrate.
-        for p in ps.iter_mut().filter(|p| p.kind == Kind::Mobile) {
-            p.vel = [0.2 * (p.pos[2] / 5e-3), 0.01 * (p.pos[0] * 1e3).sin(), 0.0];
-        }
-        let rigid = RigidBody {
-            mass: pack.wall_mass,
-            velocity: [0.2, 0.0, 0.0],
-            free: [false, false, true],
-            external_force: [0.0, 0.0, -1000.0 * pack.box_xy[0] * pack.box_xy[1]],
-            max_speed: None,
-        };
+        let ps = ps.clone();
         let mut eng = Engine::new(cfg, ConstantFriction(0.5), ps, Some(rigid)).unwrap();
         eng.run(3000).unwrap();
         (eng.n_domains(), eng.rebuild_count(), eng.particles())

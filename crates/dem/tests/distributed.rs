@@ -4,40 +4,13 @@
 //! migrating with its grains.
 use std::sync::Arc;
 
+mod common;
+use common::sheared_small_cell;
+
 use sweep_dem::exchange::{Exchange, ThreadExchange};
-use sweep_dem::shear::*;
 use sweep_dem::*;
 
 type Outcome = (u64, Vec<Particle>, [f64; 3], f64, usize, u64);
-
-fn setup() -> (EngineConfig, Vec<Particle>, RigidBody) {
-    let base = ShearConfig {
-        cell_x_d: 9.0,
-        cell_y_d: 5.0,
-        height_d: 3.0,
-        ..ShearConfig::default()
-    };
-    let pack = compact(&base).unwrap();
-    let cfg = EngineConfig {
-        box_x: pack.box_xy[0],
-        box_y: pack.box_xy[1],
-        dt: pack.dt,
-        ..EngineConfig::default()
-    };
-    let mut ps = pack.particles.clone();
-    // A shear-like velocity field so that grains migrate between slabs with their springs.
-    for p in ps.iter_mut().filter(|p| p.kind == Kind::Mobile) {
-        p.vel = [0.2 * (p.pos[2] / 5e-3), 0.01 * (p.pos[0] * 1e3).sin(), 0.0];
-    }
-    let rigid = RigidBody {
-        mass: pack.wall_mass,
-        velocity: [0.2, 0.0, 0.0],
-        free: [false, false, true],
-        external_force: [0.0, 0.0, -1000.0 * pack.box_xy[0] * pack.box_xy[1]],
-        max_speed: None,
-    };
-    (cfg, ps, rigid)
-}
 
 /// Steps, then reads everything a driver reads (all collective in the distributed engine).
 fn drive(eng: &mut Engine<ConstantFriction>) -> Outcome {
@@ -59,7 +32,7 @@ fn drive(eng: &mut Engine<ConstantFriction>) -> Outcome {
 
 #[test]
 fn two_ranks_give_the_trajectory_of_two_threads_bit_for_bit() {
-    let (cfg, ps, rigid) = setup();
+    let (cfg, ps, rigid) = sheared_small_cell();
     let threaded = {
         let mut eng = Engine::new(
             EngineConfig {
@@ -120,7 +93,7 @@ fn two_ranks_give_the_trajectory_of_two_threads_bit_for_bit() {
 
 #[test]
 fn a_failing_rank_stops_every_rank_with_its_error() {
-    let (cfg, mut ps, rigid) = setup();
+    let (cfg, mut ps, rigid) = sheared_small_cell();
     // Two grains pushed deep into each other well inside slab 0 (x in 0..4.5 mm): a runaway
     // overlap on rank 0 only.
     let j = ps

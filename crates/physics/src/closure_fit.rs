@@ -456,30 +456,20 @@ fn fit_mu_fixed_i0(
         .iter()
         .map(|p| 1.0 / p.mu_stderr.max(cfg.mu_stderr_floor))
         .collect();
-    let (c, chi2) =
-        linear_wls(&basis, &y, &w).ok_or_else(|| PhysicsError::CalibrationUndetermined {
-            parameter: "mu(I)",
-            reason: "singular normal equations (I0 held)".into(),
-        })?;
-    let jac: Vec<Vec<f64>> = (0..2)
-        .map(|j| basis.iter().zip(&w).map(|(b, wk)| b[j] * wk).collect())
-        .collect();
-    let dof = points.len() - 2;
-    let scale = error_scale(chi2, dof);
-    let se = standard_errors(&jac, scale, "mu(I)")?;
+    let ([mu_c, mu_d], chi2, dof, scale) = two_parameter_fit(
+        &basis,
+        &y,
+        &w,
+        "mu(I)",
+        "singular normal equations (I0 held)",
+    )?;
     let held = |value: f64| Estimate {
         value,
         std_error: 0.0,
     };
     Ok(MuFit {
-        mu_c: Estimate {
-            value: c[0],
-            std_error: se[0],
-        },
-        mu_d: Estimate {
-            value: c[1],
-            std_error: se[1],
-        },
+        mu_c,
+        mu_d,
         i0: held(i0),
         ln_i0: held(i0.ln()),
         chi2,
@@ -510,30 +500,43 @@ pub fn fit_phi_of_i(
         .iter()
         .map(|p| 1.0 / p.phi_stderr.max(cfg.phi_stderr_floor))
         .collect();
-    let (c, chi2) =
-        linear_wls(&basis, &y, &w).ok_or_else(|| PhysicsError::CalibrationUndetermined {
-            parameter: "phi(I)",
-            reason: "singular normal equations".into(),
-        })?;
-    let jac: Vec<Vec<f64>> = (0..2)
-        .map(|j| basis.iter().zip(&w).map(|(b, wk)| b[j] * wk).collect())
-        .collect();
-    let dof = points.len() - 2;
-    let scale = error_scale(chi2, dof);
-    let se = standard_errors(&jac, scale, "phi(I)")?;
+    let ([phi_c, phi_m], chi2, dof, scale) =
+        two_parameter_fit(&basis, &y, &w, "phi(I)", "singular normal equations")?;
     Ok(PhiFit {
-        phi_c: Estimate {
-            value: c[0],
-            std_error: se[0],
-        },
-        phi_m: Estimate {
-            value: c[1],
-            std_error: se[1],
-        },
+        phi_c,
+        phi_m,
         chi2,
         dof,
         error_scale: scale,
     })
+}
+
+/// y ≈ c₀ b₀ + c₁ b₁ by weighted least squares (weights 1/σ): the two estimates with standard
+/// errors scaled by the scatter, χ², degrees of freedom and that scale. `law` names the fit in
+/// the error when the basis is degenerate.
+fn two_parameter_fit(
+    basis: &[[f64; 2]],
+    y: &[f64],
+    w: &[f64],
+    law: &'static str,
+    singular: &str,
+) -> Result<([Estimate; 2], f64, usize, f64), PhysicsError> {
+    let (c, chi2) =
+        linear_wls(basis, y, w).ok_or_else(|| PhysicsError::CalibrationUndetermined {
+            parameter: law,
+            reason: singular.into(),
+        })?;
+    let jac: Vec<Vec<f64>> = (0..2)
+        .map(|j| basis.iter().zip(w).map(|(b, wk)| b[j] * wk).collect())
+        .collect();
+    let dof = y.len() - 2;
+    let scale = error_scale(chi2, dof);
+    let se = standard_errors(&jac, scale, law)?;
+    let est = |k: usize| Estimate {
+        value: c[k],
+        std_error: se[k],
+    };
+    Ok(([est(0), est(1)], chi2, dof, scale))
 }
 
 fn check_config(cfg: &ClosureFitConfig) -> Result<(), PhysicsError> {

@@ -96,7 +96,7 @@ fn run_dem(a: DemBenchArgs) -> anyhow::Result<ExitCode> {
 
 /// User + system CPU time of this process (s): on a shared machine the wall time depends on
 /// the load, the CPU time much less.
-fn cpu_seconds() -> f64 {
+pub(crate) fn cpu_seconds() -> f64 {
     // SAFETY: getrusage only writes the struct it is given.
     let mut ru: libc::rusage = unsafe { std::mem::zeroed() };
     let rc = unsafe { libc::getrusage(libc::RUSAGE_SELF, &mut ru) };

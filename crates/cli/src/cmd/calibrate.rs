@@ -310,17 +310,6 @@ fn shear_config(a: &CalibrateArgs, mu_p: f64, i: f64) -> ShearConfig {
     }
 }
 
-/// User + system CPU time of this process (s), the budget that matters on a shared machine.
-fn cpu_seconds() -> f64 {
-    // SAFETY: getrusage only writes the struct it is given.
-    let mut ru: libc::rusage = unsafe { std::mem::zeroed() };
-    if unsafe { libc::getrusage(libc::RUSAGE_SELF, &mut ru) } != 0 {
-        return f64::NAN;
-    }
-    let tv = |t: libc::timeval| t.tv_sec as f64 + t.tv_usec as f64 * 1e-6;
-    tv(ru.ru_utime) + tv(ru.ru_stime)
-}
-
 /// Runs every planned point that has no line in `runs` yet, appending each to the runs file as
 /// soon as it is done. Returns the number of DEM runs made.
 fn run_missing(a: &CalibrateArgs, runs: &mut Vec<Run>) -> anyhow::Result<usize> {
@@ -345,7 +334,7 @@ fn run_missing(a: &CalibrateArgs, runs: &mut Vec<Run>) -> anyhow::Result<usize> 
     if todo.is_empty() {
         return Ok(0);
     }
-    let t0 = cpu_seconds();
+    let t0 = super::bench::cpu_seconds();
     // The packing depends only on P, d, the cell, the polydispersity and the seed (it is
     // compacted at a fixed μ_p), so one compaction serves every (μ_p, I).
     let packing: Packing =
@@ -354,7 +343,7 @@ fn run_missing(a: &CalibrateArgs, runs: &mut Vec<Run>) -> anyhow::Result<usize> 
         "calibrate: compacted {} grains (phi = {:.4}) in {:.1} s CPU",
         packing.particles.len(),
         packing.phi,
-        cpu_seconds() - t0
+        super::bench::cpu_seconds() - t0
     );
     if let Some(parent) = a.runs.parent().filter(|p| !p.as_os_str().is_empty()) {
         std::fs::create_dir_all(parent)
@@ -370,9 +359,9 @@ fn run_missing(a: &CalibrateArgs, runs: &mut Vec<Run>) -> anyhow::Result<usize> 
         .unwrap_or(0);
     for (k, &(mu_p, i)) in todo.iter().enumerate() {
         let cfg = shear_config(a, mu_p, i);
-        let (c0, w0) = (cpu_seconds(), Instant::now());
+        let (c0, w0) = (super::bench::cpu_seconds(), Instant::now());
         let result = shear(&cfg, &packing);
-        let cpu = cpu_seconds() - c0;
+        let cpu = super::bench::cpu_seconds() - c0;
         let mut line = json!({
             "mu_p": mu_p,
             "inertial_number": i,
