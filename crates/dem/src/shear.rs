@@ -88,6 +88,10 @@ pub struct ShearConfig {
     /// Strain over which the shear speed ramps up from a quarter of its target (0.1; 0 starts
     /// at full speed). Part of the transient that `min_strain` discards.
     pub ramp_strain: f64,
+    /// Largest overlap tolerated during shear, as a fraction of the smaller diameter (0.05).
+    /// Above I ≈ 0.3 the impacts of these soft grains (E = 10⁷ Pa, U up to ~1.5 m s⁻¹) reach
+    /// 5% of d; a larger limit lets such points run, with Hertz used beyond its small-strain range.
+    pub max_overlap: f64,
 }
 
 impl Default for ShearConfig {
@@ -112,6 +116,7 @@ impl Default for ShearConfig {
             dt_over_rayleigh: 0.05,
             skin_d: 0.1,
             ramp_strain: SHEAR_RAMP_STRAIN,
+            max_overlap: 0.05,
         }
     }
 }
@@ -525,6 +530,7 @@ fn validate_shear(cfg: &ShearConfig) -> Result<(), DemError> {
     in_range("inertial_number", cfg.inertial_number, 1e-5, 2.0)?;
     non_negative("min_strain", cfg.min_strain)?;
     non_negative("ramp_strain", cfg.ramp_strain)?;
+    in_range("max_overlap", cfg.max_overlap, 1e-3, 0.25)?;
     positive("window_strain", cfg.window_strain)?;
     positive("strain_budget", cfg.strain_budget)?;
     if cfg.strain_budget < cfg.min_strain + cfg.window_strain {
@@ -1125,7 +1131,7 @@ fn run_shear<F: ContactFriction>(
         pull_off: cfg.cohesion.map(|c| c.pull_off_n),
         threads: cfg.threads,
         gravity: [0.0; 3],
-        max_overlap: 0.05,
+        max_overlap: cfg.max_overlap,
         drag: 0.0,
     };
     let rigid = RigidBody {

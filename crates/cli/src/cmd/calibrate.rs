@@ -59,6 +59,11 @@ pub struct CalibrateArgs {
     /// Packing seed (one compaction per seed, reused by every point).
     #[arg(long, default_value_t = 1)]
     pub seed: u64,
+    /// Largest overlap tolerated during shear, as a fraction of the smaller diameter (see
+    /// `sweep dem-point --help`). Not part of the settings a resumed runs file must match: a run
+    /// that stayed below the old limit is the same run under a larger one.
+    #[arg(long, default_value_t = 0.05)]
+    pub max_overlap: f64,
     /// Refit the runs file; run no DEM.
     #[arg(long)]
     pub from_runs: bool,
@@ -306,6 +311,7 @@ fn shear_config(a: &CalibrateArgs, mu_p: f64, i: f64) -> ShearConfig {
         threads: a.threads,
         friction: FrictionModel::Constant(mu_p),
         cohesion: None,
+        max_overlap: a.max_overlap,
         ..ShearConfig::default()
     }
 }
@@ -707,6 +713,7 @@ mod tests {
             min_strain: 2.0,
             window_strain: 2.0,
             seed: 1,
+            max_overlap: 0.05,
             from_runs: false,
             pressure_pa: 1000.0,
             diameter_m: 1e-3,

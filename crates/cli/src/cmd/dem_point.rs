@@ -60,6 +60,10 @@ pub struct DemPointArgs {
     /// Adhesive pull-off force (N); off when absent.
     #[arg(long)]
     pub pull_off_n: Option<f64>,
+    /// Largest overlap tolerated during shear, as a fraction of the smaller diameter; above
+    /// I ≈ 0.3 the impacts of the soft grains of the paper reach the default 0.05.
+    #[arg(long, default_value_t = 0.05)]
+    pub max_overlap: f64,
 }
 
 fn parse_friction(a: &DemPointArgs) -> anyhow::Result<FrictionModel> {
@@ -97,6 +101,7 @@ pub fn run(a: DemPointArgs) -> anyhow::Result<ExitCode> {
         threads: a.threads,
         friction: parse_friction(&a)?,
         cohesion: a.pull_off_n.map(|f| Cohesion { pull_off_n: f }),
+        max_overlap: a.max_overlap,
         ..ShearConfig::default()
     };
     match mpi_ranks_from_env() {
