@@ -1444,37 +1444,37 @@ impl Domain {
     fn drift(&mut self, dt: f64, rigid_v: [f64; 3], ref_strain: f64, z0: f64) -> f64 {
         let mut m: f64 = 0.0;
         for i in 0..self.n_owned {
-            match self.kind[i] {
+            let p = match self.kind[i] {
                 Kind::Mobile => {
+                    // Updated in registers and stored once: reading back a vector that was
+                    // just written lane by lane stalls store-to-load forwarding (~12% of the
+                    // step before this was so).
                     let (im, ii) = (self.inv_m[i], self.inv_i[i]);
-                    let f = self.frc[i];
-                    let t = self.trq[i];
-                    let v = &mut self.vel[i];
+                    let (f, t) = (self.frc[i], self.trq[i]);
+                    let (mut v, mut w, mut p) = (self.vel[i], self.omg[i], self.pos[i]);
                     for ax in 0..3 {
                         v[ax] += 0.5 * dt * f[ax] * im;
-                    }
-                    let w = &mut self.omg[i];
-                    for ax in 0..3 {
                         w[ax] += 0.5 * dt * t[ax] * ii;
-                    }
-                    let v = self.vel[i];
-                    let p = &mut self.pos[i];
-                    for ax in 0..3 {
                         p[ax] += dt * v[ax];
                     }
+                    self.vel[i] = v;
+                    self.omg[i] = w;
+                    self.pos[i] = p;
+                    p
                 }
                 Kind::Rigid => {
                     self.vel[i] = rigid_v;
-                    let p = &mut self.pos[i];
+                    let mut p = self.pos[i];
                     for ax in 0..3 {
                         p[ax] += dt * rigid_v[ax];
                     }
+                    self.pos[i] = p;
+                    p
                 }
                 // Frozen grains do move relative to a reference shear flow.
                 Kind::Frozen if ref_strain == 0.0 => continue,
-                Kind::Frozen => {}
-            }
-            let p = self.pos[i];
+                Kind::Frozen => self.pos[i],
+            };
             let q = self.pos0[i];
             let d = [
                 p[0] - q[0] - ref_strain * (q[2] - z0),
@@ -2064,7 +2064,7 @@ impl Domain {
                 let mut q = [xi[0] - xn * n[0], xi[1] - xn * n[1], xi[2] - xn * n[2]];
                 let q2 = dot(q, q);
                 if q2 > 0.0 {
-                    let s = (xi_len2 / q2).sqrt();
+                    let s = spring_rescale(xi_len2, q2, xn * xn);
                     q = [q[0] * s, q[1] * s, q[2] * s];
                 }
                 xi = q;
@@ -2153,19 +2153,17 @@ impl Domain {
                         let ci = drag / self.inv_i[i];
                         t = [t[0] - ci * w[0], t[1] - ci * w[1], t[2] - ci * w[2]];
                     }
+                    let (mut v, mut w, x) = (self.vel[i], self.omg[i], self.pos[i]);
                     if kick {
                         let ii = self.inv_i[i];
-                        let v = &mut self.vel[i];
                         for ax in 0..3 {
                             v[ax] += 0.5 * dt * f[ax] * im;
-                        }
-                        let w = &mut self.omg[i];
-                        for ax in 0..3 {
                             w[ax] += 0.5 * dt * t[ax] * ii;
                         }
+                        self.vel[i] = v;
+                        self.omg[i] = w;
                     }
                     // NaN and ±inf propagate through the sum: one test for nine numbers.
-                    let (v, x, w) = (self.vel[i], self.pos[i], self.omg[i]);
                     let s = v[0] + v[1] + v[2] + x[0] + x[1] + x[2] + w[0] + w[1] + w[2];
                     if !s.is_finite() && self.err.is_none() {
                         self.err = Some(DemError::NonFinite {
@@ -2192,7 +2190,49 @@ impl Domain {
     }
 }
 
+/// √(|ξ|²/|q|²), the factor that restores the spring's length after its projection q onto the
+/// new tangent plane, given `xn2` = (ξ·n)² = |ξ|² − |q|². The plane turns by ~10⁻³ rad per
+/// step, so ε = xn2/|q|² is ~10⁻⁶ and √(1 + ε) is its Taylor series to ε³ (truncation
+/// < 5ε⁴/128 < 4·10⁻¹⁸ for ε < 10⁻⁴): one division instead of a division and a square root,
+/// in a loop bound by those two (`docs/dem.md`, "Performance"). Larger turns take the exact form.
+#[inline(always)]
+fn spring_rescale(xi_len2: f64, q2: f64, xn2: f64) -> f64 {
+    let eps = xn2 / q2;
+    if eps < 1e-4 {
+        1.0 + eps * (0.5 + eps * (-0.125 + eps * 0.0625))
+    } else {
+        (xi_len2 / q2).sqrt()
+    }
+}
+
 fn permute<T: Copy>(v: &mut [T], perm: &[u32]) {
     let old: Vec<T> = perm.iter().map(|&k| v[k as usize]).collect();
     v[..old.len()].copy_from_slice(&old);
+}
+
+#[cfg(test)]
+mod tests {
+    use super::spring_rescale;
+
+    /// The series branch agrees with the exact √(|ξ|²/|q|²) to a few ulps over the angles a
+    /// step turns a contact plane by (10⁻⁷ … 10⁻² rad), and the exact branch takes over above.
+    #[test]
+    fn spring_rescale_matches_the_exact_factor() {
+        let xi = [3.0e-6, -1.0e-6, 2.0e-7];
+        let xi_len2: f64 = xi.iter().map(|x| x * x).sum();
+        let mut worst: f64 = 0.0;
+        for k in 0..=60 {
+            let angle = 1e-7 * 10f64.powf(f64::from(k) / 10.0);
+            // Normal tilted by `angle` towards ξ: the projection drops (ξ·n)².
+            let xn2 = xi_len2 * angle.sin().powi(2);
+            let q2 = xi_len2 - xn2;
+            let exact = (xi_len2 / q2).sqrt();
+            let got = spring_rescale(xi_len2, q2, xn2);
+            worst = worst.max(((got - exact) / exact).abs());
+        }
+        assert!(worst < 4.0 * f64::EPSILON, "worst relative error {worst:e}");
+        // A 45° turn (a contact re-forming after a rebuild) takes the exact form.
+        let (xn2, q2) = (0.5 * xi_len2, 0.5 * xi_len2);
+        assert_eq!(spring_rescale(xi_len2, q2, xn2), 2f64.sqrt());
+    }
 }
