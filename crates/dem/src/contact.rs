@@ -161,6 +161,24 @@ pub fn lammps_damping(restitution: f64) -> f64 {
 /// the impact speed, the masses or the stiffness, so one dimensionless integration (m* = K = 1,
 /// impact speed 1, classical RK4 with 20,000 steps per unit time) gives e(c) for every contact.
 pub fn restitution_for_damping(c: f64) -> f64 {
+    dimensionless_collision(c).restitution
+}
+
+/// Outcome of the dimensionless collision of [`dimensionless_collision`].
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct DimensionlessCollision {
+    /// Rebound speed over impact speed (0 if the grains never separate).
+    pub restitution: f64,
+    /// Contact time in units of t₀ = (m*/K)^{2/5} v^{−1/5} (NaN if they never separate).
+    pub contact_time: f64,
+    /// Largest overlap in units of δ₀ = (m* v²/K)^{2/5}.
+    pub max_overlap: f64,
+}
+
+/// The binary collision behind [`restitution_for_damping`] (m* = K = 1, impact speed 1, RK4
+/// with h = 5·10⁻⁵), with its contact time (exit interpolated inside the last step) and largest
+/// overlap, e.g. to compare with another code's collision (`examples/lammps_parity.rs`).
+pub fn dimensionless_collision(c: f64) -> DimensionlessCollision {
     // State: overlap δ (> 0 in contact) and its rate u = dδ/dt (> 0 on approach).
     let accel = |d: f64, u: f64| -> f64 {
         if d <= 0.0 {
@@ -170,8 +188,8 @@ pub fn restitution_for_damping(c: f64) -> f64 {
         -f.max(0.0)
     };
     let h = 5e-5;
-    let (mut d, mut u) = (0.0f64, 1.0f64);
-    for _ in 0..2_000_000 {
+    let (mut d, mut u, mut d_max) = (0.0f64, 1.0f64, 0.0f64);
+    for k in 1..=2_000_000u64 {
         let k1d = u;
         let k1u = accel(d, u);
         let k2d = u + 0.5 * h * k1u;
@@ -182,13 +200,22 @@ pub fn restitution_for_damping(c: f64) -> f64 {
         let k4u = accel(d + h * k3d, u + h * k3u);
         let dn = d + h / 6.0 * (k1d + 2.0 * k2d + 2.0 * k3d + k4d);
         let un = u + h / 6.0 * (k1u + 2.0 * k2u + 2.0 * k3u + k4u);
+        d_max = d_max.max(dn);
         if dn <= 0.0 && un < 0.0 {
-            return -un;
+            return DimensionlessCollision {
+                restitution: -un,
+                contact_time: (k - 1) as f64 * h + h * d / (d - dn),
+                max_overlap: d_max,
+            };
         }
         d = dn;
         u = un;
     }
-    0.0
+    DimensionlessCollision {
+        restitution: 0.0,
+        contact_time: f64::NAN,
+        max_overlap: d_max,
+    }
 }
 
 /// Damping prefactor c realising the restitution coefficient `e` in a binary Hertz collision,
