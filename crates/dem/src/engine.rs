@@ -5,10 +5,11 @@
 //! Every pair force is computed in the canonical orientation of the pair (from the lower id to
 //! the higher id) with the minimum-image separation of the stored positions, so the subdomain
 //! that computes it, and whether the partner is owned, a ghost or a periodic image, do not change
-//! a bit. Each slab keeps its pair list sorted by (lower id, higher id) and scatters every pair
-//! force into its owned grains in that order, so each grain adds its terms in increasing
-//! partner-id order (first the partners below it, then those above) — the same sequence of
-//! floating-point additions in any decomposition. Global sums (wall forces) run over ids in
+//! a bit. Each slab keeps its pair list sorted by (apart at the last rebuild, lower id, higher
+//! id) and scatters every pair force into its owned grains in that order, so each grain adds
+//! its terms in an order fixed by the ids and by the positions at the rebuild (the partners it
+//! touched then, by increasing id, then the others) — the same sequence of floating-point
+//! additions in any decomposition, since every slab sees bitwise the same positions. Global sums (wall forces) run over ids in
 //! order. Rebuilds are triggered by a global maximum, which does not depend on the order of
 //! evaluation. Trajectories are therefore bitwise identical for any number of threads (tested in
 //! `tests/determinism.rs`).
@@ -204,7 +205,7 @@ struct Domain {
     cell_items: Vec<u32>,
     cell_of: Vec<u32>,
     perm: Vec<u32>,
-    pair_sort: Vec<(u64, [u32; 2], [f64; 3])>,
+    pair_sort: Vec<((bool, u64), [u32; 2], [f64; 3])>,
     err: Option<DemError>,
 }
 
@@ -1851,8 +1852,8 @@ impl Domain {
     }
 
     /// Builds the pair list (owned × local within Rᵢ+Rⱼ+skin, each pair once per slab, wall–wall
-    /// pairs omitted), restores springs from the history, and builds the gather lists sorted by
-    /// partner id.
+    /// pairs omitted), restores springs from the history, and sorts the list by (apart now,
+    /// lower id, higher id).
     fn build_pairs(&mut self, geom: &Geom) {
         let nl = self.id.len();
         let g = self.grid(geom);
@@ -1929,10 +1930,13 @@ impl Domain {
                                 self.pos[i][1] - self.pos[j][1],
                                 self.pos[i][2] - self.pos[j][2],
                             ]);
-                            let rc = self.rad[i] + self.rad[j] + geom.skin;
-                            if dot(d, d) >= rc * rc {
+                            let rs = self.rad[i] + self.rad[j];
+                            let rc = rs + geom.skin;
+                            let r2 = dot(d, d);
+                            if r2 >= rc * rc {
                                 continue;
                             }
+                            let apart = r2 >= rs * rs;
                             let (a, b) = if idi < idj { (i, j) } else { (j, i) };
                             // Restore the spring from the history of the owned endpoint.
                             let key = if owned_i { (idi, idj) } else { (idj, idi) };
@@ -1944,14 +1948,18 @@ impl Domain {
                                 Err(_) => [0.0; 3],
                             };
                             let key = (u64::from(self.id[a]) << 32) | u64::from(self.id[b]);
-                            self.pair_sort.push((key, [a as u32, b as u32], xi));
+                            self.pair_sort
+                                .push(((apart, key), [a as u32, b as u32], xi));
                         }
                     }
                 }
             }
         }
-        // Pairs in increasing (lower id, higher id): the forces are then scattered to each grain
-        // in increasing partner-id order, whatever the decomposition (see the module docs).
+        // The pairs touching now first, then the others, each group in increasing (lower id,
+        // higher id): each grain then receives its terms in an order fixed by the ids and the
+        // positions at this rebuild, whatever the decomposition (see the module docs). Why the
+        // two groups: contacts last many steps, so the force loop's touch test, a coin flip on
+        // an id-ordered list, becomes predictable.
         self.pair_sort.sort_unstable_by_key(|e| e.0);
         self.pair_ab.clear();
         self.pair_xi.clear();
@@ -1997,7 +2005,7 @@ impl Domain {
         let xt = law.tangential_damping_ratio;
         let f_c = law.pull_off;
         // Forces are scattered straight into the owned grains' sums, pair by pair in the list's
-        // (lower id, higher id) order: each grain receives its terms in increasing partner id.
+        // order (see `build_pairs`), which fixes each grain's order of summation.
         for i in 0..self.n_owned {
             self.frc[i] = [0.0; 3];
             self.trq[i] = [0.0; 3];
