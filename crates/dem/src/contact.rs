@@ -259,6 +259,13 @@ pub fn hertz_contact_time(m_star: f64, r_star: f64, e_star: f64, impact_speed: f
 pub trait ContactFriction: Send + Sync {
     /// μ_p ≥ 0; must be finite for finite non-negative arguments.
     fn mu_p(&self, sliding_speed: f64, normal_force: f64) -> f64;
+
+    /// A lower bound of [`ContactFriction::mu_p`] over all arguments, exact in floating point
+    /// (`mu_p(v, F) >= mu_p_min()` for every computed value). The engine skips `mu_p` for a
+    /// contact whose spring force is below this bound times F_n. 0 is always valid.
+    fn mu_p_min(&self) -> f64 {
+        0.0
+    }
 }
 
 /// A constant μ_p.
@@ -277,10 +284,18 @@ impl ContactFriction for ConstantFriction {
     fn mu_p(&self, _sliding_speed: f64, _normal_force: f64) -> f64 {
         self.0
     }
+
+    fn mu_p_min(&self) -> f64 {
+        self.0
+    }
 }
 
 /// The coated-grain law: eq. (8) evaluated at the contact's lubrication number, eq. (13):
 /// 𝓛ᵢ/𝓛*∞ = Vᵢ d² √(ρ_g P*) / F_nᵢ.
+///
+/// Evaluated per contact and per step, so everything that depends only on the law and b̃ is
+/// computed once here; [`ContactFriction::mu_p`] then returns bitwise what
+/// `sweep_physics::FrictionLaw::mu_p` does (tested).
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct CoatedFriction {
     /// μ_dry, μ_lub∞, ΔL of eq. (8).
@@ -289,6 +304,19 @@ pub struct CoatedFriction {
     pub b_tilde: f64,
     /// d² √(ρ_g P*) (kg^{1/2} m^{3/2} s⁻¹ ... so that V · scale / F_n is dimensionless).
     pub scale: f64,
+    /// The constants of eq. (8) in the form of `FrictionLaw::mu_p`, with r = e^{−b̃} and
+    /// Δ = μ_dry − μ_lub∞: μ_lub(b̃) = μ_lub∞ + Δ r, Δ (1 − r)², 1 + r, 1 − r, 2/ΔL; `None`
+    /// for an uncoated grain (r = 1: μ_dry everywhere).
+    eq8: Option<Eq8Constants>,
+}
+
+#[derive(Clone, Copy, Debug, PartialEq)]
+struct Eq8Constants {
+    mu_lub: f64,
+    numerator: f64,
+    one_p_r: f64,
+    one_m_r: f64,
+    exponent: f64,
 }
 
 impl CoatedFriction {
@@ -306,10 +334,22 @@ impl CoatedFriction {
         positive("diameter_m", d)?;
         positive("density", rho_g)?;
         positive("p_star", p_star)?;
+        // The same operations, in the same order, as `FrictionLaw::mu_p`.
+        let r = (-b_tilde).exp().min(1.0);
+        let one_m_r = 1.0 - r;
+        let span = law.mu_dry - law.mu_lub_inf;
+        let eq8 = (one_m_r > 0.0).then(|| Eq8Constants {
+            mu_lub: law.mu_lub_inf + span * r,
+            numerator: span * one_m_r * one_m_r,
+            one_p_r: 1.0 + r,
+            one_m_r,
+            exponent: 2.0 / law.delta_l,
+        });
         Ok(CoatedFriction {
             law,
             b_tilde,
             scale: d * d * (rho_g * p_star).sqrt(),
+            eq8,
         })
     }
 }
@@ -317,8 +357,19 @@ impl CoatedFriction {
 impl ContactFriction for CoatedFriction {
     #[inline(always)]
     fn mu_p(&self, sliding_speed: f64, normal_force: f64) -> f64 {
+        let Some(c) = self.eq8 else {
+            return self.law.mu_dry;
+        };
         // eq. (13); F_n > 0 for any overlapping pair, the guard only protects against 0/0.
         let l_ratio = sliding_speed * self.scale / normal_force.max(f64::MIN_POSITIVE);
-        self.law.mu_p(l_ratio, self.b_tilde)
+        let l = if l_ratio > 0.0 { l_ratio } else { 0.0 };
+        let s = l.powf(c.exponent);
+        c.mu_lub + c.numerator / (s * c.one_p_r + c.one_m_r)
+    }
+
+    /// μ_lub(b̃), the 𝓛 → ∞ end of eq. (8): the second term of `mu_p` is ≥ 0, so no computed
+    /// value falls below it.
+    fn mu_p_min(&self) -> f64 {
+        self.eq8.map_or(self.law.mu_dry, |c| c.mu_lub)
     }
 }

@@ -2004,6 +2004,7 @@ impl Domain {
         let c_damp = law.damping;
         let xt = law.tangential_damping_ratio;
         let f_c = law.pull_off;
+        let mu_min = friction.mu_p_min();
         // Forces are scattered straight into the owned grains' sums, pair by pair in the list's
         // order (see `build_pairs`), which fixes each grain's order of summation.
         for i in 0..self.n_owned {
@@ -2085,10 +2086,18 @@ impl Domain {
                 -kt * xi[1] - eta_t * vt[1],
                 -kt * xi[2] - eta_t * vt[2],
             ];
-            let vt_mag = dot(vt, vt).sqrt();
-            let mu = friction.mu_p(vt_mag, f_ne);
-            let cap = mu * f_ntot;
             let ft2 = dot(ft, ft);
+            // μ_p is needed only when the spring force could exceed the smallest cap the law
+            // can give (or to record it): below μ_p,min F_n the contact sticks whatever μ_p is,
+            // so the coated law's power is skipped — the result is the same to the bit.
+            let cap_min = mu_min * f_ntot;
+            let (mu, vt_mag) = if record || ft2 > cap_min * cap_min {
+                let vt_mag = dot(vt, vt).sqrt();
+                (friction.mu_p(vt_mag, f_ne), vt_mag)
+            } else {
+                (mu_min, 0.0)
+            };
+            let cap = mu * f_ntot;
             if ft2 > cap * cap {
                 // Coulomb cap; the spring is reset to the capped force.
                 let s = if ft2 > 0.0 { cap / ft2.sqrt() } else { 0.0 };

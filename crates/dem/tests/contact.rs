@@ -232,3 +232,42 @@ fn adhesion_holds_below_the_pull_off_force_and_releases_above() {
     assert_eq!(hang(Some(0.5 * weight), g_up), None);
     assert_eq!(hang(None, g_up), None);
 }
+
+/// The DEM's coated law, with its constants precomputed per engine, returns bitwise the value of
+/// eq. (8) in `sweep_physics` (so DEM and mean field evaluate the same law), never falls below
+/// its declared lower bound μ_lub(b̃) (which lets the engine skip it for sticking contacts), and
+/// spans μ_dry → μ_lub(b̃) over 𝓛.
+#[test]
+fn coated_friction_is_eq8_bit_for_bit_and_bounded_below() {
+    use sweep_dem::contact::{CoatedFriction, ContactFriction};
+    let law = sweep_physics::FrictionLaw::new(0.5, 0.05, 0.9).unwrap();
+    let (d, rho, p_star): (f64, f64, f64) = (1e-3, 2500.0, 1e6);
+    let scale = d * d * (rho * p_star).sqrt();
+    for b_tilde in [0.0, 0.3, 1.0, 3.5, 10.0, 800.0] {
+        let f = CoatedFriction::new(law, b_tilde, d, rho, p_star).unwrap();
+        let floor = f.mu_p_min();
+        for k in -40..=40 {
+            let l_ratio = 10f64.powf(f64::from(k) / 5.0);
+            // Sliding speed giving this 𝓛/𝓛*∞ at F_n = 1 mN.
+            let (v, f_n) = (l_ratio * 1e-3 / scale, 1e-3);
+            let got = f.mu_p(v, f_n);
+            let want = law.mu_p(v * scale / f_n, b_tilde);
+            assert_eq!(
+                got.to_bits(),
+                want.to_bits(),
+                "b = {b_tilde}, L = {l_ratio}"
+            );
+            assert!(got >= floor, "b = {b_tilde}: {got} below the bound {floor}");
+        }
+        assert_eq!(f.mu_p(0.0, 1e-3), 0.5, "no sliding: dry");
+        let lub = law.mu_lub(b_tilde);
+        assert!(
+            (f.mu_p(1e6, 1e-9) - lub).abs() < 1e-9,
+            "b = {b_tilde}: lubricated end"
+        );
+        assert!(
+            (floor - lub).abs() < 1e-15,
+            "the bound is mu_lub({b_tilde})"
+        );
+    }
+}
