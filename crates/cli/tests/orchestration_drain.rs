@@ -3,92 +3,37 @@
 //! `--drain-timeout-s` it hands the rest back instead, at no cost to the points' retry budget.
 //! Exact counts from `sweep status --json` and the Parquet parts.
 
+mod common;
+use common::{coordinator, spawn_worker, wait_exit, Proc, BIN};
 use std::collections::HashSet;
-use std::io::{BufRead, BufReader, Read};
 use std::path::Path;
-use std::process::{Child, Command, Stdio};
+use std::process::{Command, Stdio};
 use std::time::{Duration, Instant};
 use sweep_grid::Grid;
-
-const BIN: &str = env!("CARGO_BIN_EXE_sweep");
 
 /// 2 × 3 × 2 × 40 = 480 mean-field points.
 const GRID: &str = "name: drain\nmodels: [meanfield]\ngrid:\n  P_over_Pstar: {logspace: [-6, -4, 2]}\n  b_tilde: [1.0, 3.5, 5.0]\n  delta_L: [0.5, 0.9]\n  I: {logspace: [-3, 0, 40]}\noutput: results\n";
 const TOTAL: u64 = 480;
 
-/// A child process killed on drop, so a failing test leaves nothing running.
-struct Proc(Child);
-
-impl Drop for Proc {
-    fn drop(&mut self) {
-        let _ = self.0.kill();
-        let _ = self.0.wait();
-    }
-}
-
 /// `sweep coordinator` on a free loopback port with the grid submitted; returns it and its URL.
-fn coordinator(dir: &Path) -> (Proc, String) {
+fn drain_coordinator(dir: &Path) -> (Proc, String) {
     std::fs::write(dir.join("drain.yaml"), GRID).unwrap();
-    let mut child = Command::new(BIN)
-        .args([
-            "coordinator",
+    coordinator(
+        dir,
+        &[
             "--listen",
             "127.0.0.1:0",
             "--submit",
             "drain.yaml",
             "--exit-when-done",
-        ])
-        .current_dir(dir)
-        .env_remove("SWEEP_TOKEN")
-        .stdout(Stdio::piped())
-        .stderr(Stdio::piped())
-        .spawn()
-        .unwrap();
-    let mut line = String::new();
-    BufReader::new(child.stdout.take().unwrap())
-        .read_line(&mut line)
-        .unwrap();
-    let url = line
-        .trim()
-        .strip_prefix("coordinator listening on ")
-        .unwrap_or_else(|| panic!("unexpected coordinator output {line:?}"))
-        .to_string();
-    (Proc(child), url)
-}
-
-/// `sweep worker` with one slot, stderr captured.
-fn worker(dir: &Path, url: &str, extra: &[&str]) -> Proc {
-    Proc(
-        Command::new(BIN)
-            .args(["worker", "--coordinator", url, "--slots", "1"])
-            .args(["--patience-s", "20"])
-            .args(extra)
-            .current_dir(dir)
-            .env_remove("SWEEP_TOKEN")
-            .stdout(Stdio::null())
-            .stderr(Stdio::piped())
-            .spawn()
-            .unwrap(),
+        ],
+        &[],
     )
 }
 
-/// Waits for exit (panics after `limit`); returns success, elapsed time and stderr.
-fn wait_exit(p: &mut Proc, limit: Duration) -> (bool, Duration, String) {
-    let t0 = Instant::now();
-    loop {
-        if let Some(st) = p.0.try_wait().unwrap() {
-            let mut err = String::new();
-            if let Some(mut e) = p.0.stderr.take() {
-                let _ = e.read_to_string(&mut err);
-            }
-            return (st.success(), t0.elapsed(), err);
-        }
-        assert!(
-            t0.elapsed() < limit,
-            "process did not finish within {limit:?}"
-        );
-        std::thread::sleep(Duration::from_millis(50));
-    }
+/// `sweep worker` with one slot, stderr captured.
+fn drain_worker(dir: &Path, url: &str, extra: &[&str]) -> Proc {
+    spawn_worker(dir, url, extra, Stdio::piped())
 }
 
 fn status(dir: &Path, url: &str) -> serde_json::Value {
@@ -144,10 +89,10 @@ fn assert_exactly_once(dir: &Path) {
 #[test]
 fn sigusr1_completes_the_lease_in_hand_takes_no_new_one_and_exits_0() {
     let dir = tempfile::tempdir().unwrap();
-    let (mut c, url) = coordinator(dir.path());
+    let (mut c, url) = drain_coordinator(dir.path());
     // One slot, leases of at most 16 points, each held 2.5 s as if its evaluation were slow.
     let hold_ms = 2500u64;
-    let mut a = worker(
+    let mut a = drain_worker(
         dir.path(),
         &url,
         &[
@@ -189,7 +134,7 @@ fn sigusr1_completes_the_lease_in_hand_takes_no_new_one_and_exits_0() {
     assert_eq!(field(&s, "lost_leases"), 0, "{s}");
 
     // Another worker finishes the rest; the drained points are not computed again.
-    let _b = worker(dir.path(), &url, &[]);
+    let _b = drain_worker(dir.path(), &url, &[]);
     let (ok, _, err) = wait_exit(&mut c, Duration::from_secs(60));
     assert!(ok, "{err}");
     assert!(err.contains("480/480 done"), "{err}");
@@ -200,9 +145,9 @@ fn sigusr1_completes_the_lease_in_hand_takes_no_new_one_and_exits_0() {
 #[test]
 fn a_drain_past_its_timeout_hands_the_lease_back_at_no_cost() {
     let dir = tempfile::tempdir().unwrap();
-    let (mut c, url) = coordinator(dir.path());
+    let (mut c, url) = drain_coordinator(dir.path());
     // The held lease would take 10 minutes; the drain allows 1 s.
-    let mut a = worker(
+    let mut a = drain_worker(
         dir.path(),
         &url,
         &[
@@ -231,7 +176,7 @@ fn a_drain_past_its_timeout_hands_the_lease_back_at_no_cost() {
     assert_eq!(field(&s, "lost_leases"), 0, "handed back, not expired: {s}");
     assert_eq!(s["workers"][0]["completed"], 0, "{s}");
 
-    let _b = worker(dir.path(), &url, &[]);
+    let _b = drain_worker(dir.path(), &url, &[]);
     let (ok, _, err) = wait_exit(&mut c, Duration::from_secs(60));
     assert!(ok, "{err}");
     assert!(err.contains("480/480 done"), "{err}");

@@ -5,157 +5,10 @@
 //! Every test checks exact counts: rows in the Parquet parts == distinct point ids == the grid
 //! size, and the set of ids equals the grid's.
 
-use std::collections::HashSet;
-use std::io::{BufRead, BufReader};
-use std::path::{Path, PathBuf};
-use std::process::{Child, Command, Output, Stdio};
+mod common;
+use common::*;
 use std::time::{Duration, Instant};
 use sweep_grid::Grid;
-
-const BIN: &str = env!("CARGO_BIN_EXE_sweep");
-
-/// 2 × 3 × 2 × 40 = 480 mean-field points.
-fn grid_text(name: &str, n_i: usize) -> String {
-    format!(
-        "name: {name}\nmodels: [meanfield]\ngrid:\n  P_over_Pstar: {{logspace: [-6, -4, 2]}}\n  b_tilde: [1.0, 3.5, 5.0]\n  delta_L: [0.5, 0.9]\n  I: {{logspace: [-3, 0, {n_i}]}}\noutput: results\n"
-    )
-}
-
-fn write_grid(dir: &Path, name: &str, n_i: usize) -> PathBuf {
-    let p = dir.join(format!("{name}.yaml"));
-    std::fs::write(&p, grid_text(name, n_i)).unwrap();
-    p
-}
-
-/// Every row's point id under `out` (and checks no staging file leaked into the dataset).
-fn stored_ids(out: &Path) -> Vec<String> {
-    let mut ids = Vec::new();
-    for f in sweep_store::list_parts(out).unwrap() {
-        let (_, rows) = sweep_store::read_rows(&f).unwrap();
-        for r in rows {
-            assert_eq!(r.status, "ok", "{r:?}");
-            assert!(r.mu.is_some_and(f64::is_finite) && r.phi.is_some_and(f64::is_finite));
-            ids.push(r.point_id);
-        }
-    }
-    for e in std::fs::read_dir(out).unwrap() {
-        let n = e.unwrap().file_name().to_string_lossy().to_string();
-        assert!(
-            n.starts_with("part-") && n.ends_with(".parquet"),
-            "unexpected file {n} in the dataset"
-        );
-    }
-    ids
-}
-
-/// Asserts every point of the grid has exactly one row.
-fn assert_exactly_once(grid: &Path, out: &Path) {
-    let g = Grid::from_file(grid).unwrap();
-    let ids = stored_ids(out);
-    let distinct: HashSet<&String> = ids.iter().collect();
-    assert_eq!(ids.len() as u64, g.len(), "rows");
-    assert_eq!(distinct.len() as u64, g.len(), "distinct ids");
-    let want: HashSet<String> = g.iter().map(|p| g.point_id(&p).to_hex()).collect();
-    assert!(
-        distinct.iter().all(|i| want.contains(*i)),
-        "every stored id is a point of the grid"
-    );
-}
-
-fn run(args: &[&str], dir: &Path, envs: &[(&str, &str)]) -> Output {
-    let mut c = Command::new(BIN);
-    c.args(args).current_dir(dir).env_remove("SWEEP_TOKEN");
-    for (k, v) in envs {
-        c.env(k, v);
-    }
-    c.output().unwrap()
-}
-
-fn stderr(o: &Output) -> String {
-    String::from_utf8_lossy(&o.stderr).into_owned()
-}
-
-/// A child process killed on drop, so a failing test leaves nothing running.
-struct Proc(Child);
-
-impl Drop for Proc {
-    fn drop(&mut self) {
-        let _ = self.0.kill();
-        let _ = self.0.wait();
-    }
-}
-
-/// Starts `sweep coordinator` and returns it with its URL (read from its first stdout line).
-fn coordinator(dir: &Path, extra: &[&str], envs: &[(&str, &str)]) -> (Proc, String) {
-    let mut c = Command::new(BIN);
-    c.arg("coordinator")
-        .args(extra)
-        .current_dir(dir)
-        .env_remove("SWEEP_TOKEN")
-        .stdout(Stdio::piped())
-        .stderr(Stdio::piped());
-    for (k, v) in envs {
-        c.env(k, v);
-    }
-    let mut child = c.spawn().unwrap();
-    let stdout = child.stdout.take().unwrap();
-    let mut line = String::new();
-    BufReader::new(stdout).read_line(&mut line).unwrap();
-    let url = line
-        .trim()
-        .strip_prefix("coordinator listening on ")
-        .unwrap_or_else(|| panic!("unexpected coordinator output {line:?}"))
-        .to_string();
-    (Proc(child), url)
-}
-
-fn worker(dir: &Path, url: &str, extra: &[&str]) -> Proc {
-    Proc(
-        Command::new(BIN)
-            .args([
-                "worker",
-                "--coordinator",
-                url,
-                "--slots",
-                "1",
-                "--patience-s",
-                "20",
-            ])
-            .args(extra)
-            .current_dir(dir)
-            .env_remove("SWEEP_TOKEN")
-            .stdout(Stdio::null())
-            .stderr(Stdio::null())
-            .spawn()
-            .unwrap(),
-    )
-}
-
-/// Waits for a process to exit (panics after `limit`) and returns its stderr.
-fn wait_exit(p: &mut Proc, limit: Duration) -> (bool, String) {
-    let t0 = Instant::now();
-    loop {
-        if let Some(st) = p.0.try_wait().unwrap() {
-            let mut err = String::new();
-            if let Some(mut e) = p.0.stderr.take() {
-                use std::io::Read;
-                let _ = e.read_to_string(&mut err);
-            }
-            return (st.success(), err);
-        }
-        assert!(
-            t0.elapsed() < limit,
-            "process did not finish within {limit:?}"
-        );
-        std::thread::sleep(Duration::from_millis(50));
-    }
-}
-
-fn status_json(dir: &Path, url: &str) -> serde_json::Value {
-    let o = run(&["status", "--coordinator", url, "--json"], dir, &[]);
-    assert!(o.status.success(), "{}", stderr(&o));
-    serde_json::from_slice(&o.stdout).unwrap()
-}
 
 #[test]
 fn embedded_submit_resume_and_growth() {
@@ -339,7 +192,7 @@ fn coordinator_and_two_workers_finish_with_every_point_once() {
     );
     let _w1 = worker(dir.path(), &url, &[]);
     let _w2 = worker(dir.path(), &url, &[]);
-    let (ok, err) = wait_exit(&mut c, Duration::from_secs(60));
+    let (ok, _, err) = wait_exit(&mut c, Duration::from_secs(60));
     assert!(ok, "{err}");
     assert!(err.contains("600/600 done"), "{err}");
     assert_exactly_once(&g, &dir.path().join("results"));
@@ -395,7 +248,7 @@ fn worker_killed_mid_lease_has_its_points_released() {
     }
     let _ = a.0.wait();
     let _b = worker(dir.path(), &url, &[]);
-    let (ok, err) = wait_exit(&mut c, Duration::from_secs(60));
+    let (ok, _, err) = wait_exit(&mut c, Duration::from_secs(60));
     assert!(ok, "{err}");
     assert!(err.contains("480/480 done"), "{err}");
     assert!(
@@ -452,7 +305,7 @@ fn coordinator_killed_and_restarted_resumes_without_loss_or_duplicates() {
     let a2 = args(&addr);
     let a2: Vec<&str> = a2.iter().map(|s| s.as_str()).collect();
     let (mut c2, _) = coordinator(dir.path(), &a2, &[]);
-    let (ok, err) = wait_exit(&mut c2, Duration::from_secs(90));
+    let (ok, _, err) = wait_exit(&mut c2, Duration::from_secs(90));
     assert!(ok, "{err}");
     assert!(err.contains("2400/2400 done"), "{err}");
     assert!(

@@ -31,9 +31,29 @@ pub async fn connect(opts: &ConnectOptions) -> Result<Client, RpcError> {
         .http2_keep_alive_interval(Duration::from_secs(10))
         .keep_alive_timeout(Duration::from_secs(20))
         .keep_alive_while_idle(true);
-    if let Some(ca) = &opts.tls_ca {
-        let host = ep.uri().host().unwrap_or("localhost").to_string();
-        ep = ep.tls_config(client_tls(ca, &host)?)?;
+    // tonic decides TLS by the URL's scheme alone: an `http://` URL with a CA would silently
+    // connect in clear (sending the token unencrypted), and an `https://` URL without one fails
+    // with an opaque "HTTPS without TLS enabled". Both are configuration mistakes: say so.
+    let https = ep.uri().scheme_str() == Some("https");
+    match (&opts.tls_ca, https) {
+        (Some(ca), true) => {
+            let host = ep.uri().host().unwrap_or("localhost").to_string();
+            ep = ep.tls_config(client_tls(ca, &host)?)?;
+        }
+        (None, true) => {
+            return Err(RpcError::Security(format!(
+                "{} is an https:// coordinator: pass --tls-ca with the CA certificate (PEM) that signed its certificate",
+                opts.url
+            )))
+        }
+        (Some(ca), false) => {
+            return Err(RpcError::Security(format!(
+                "--tls-ca {} was given but {} is not an https:// URL: the connection would not be encrypted",
+                ca.display(),
+                opts.url
+            )))
+        }
+        (None, false) => {}
     }
     let ch = ep.connect().await?;
     let auth = ClientAuth::new(opts.token.as_deref())?;

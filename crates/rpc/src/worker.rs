@@ -222,6 +222,8 @@ pub async fn run_worker_draining(
     let mut client = loop {
         match connect(&cfg.connect).await {
             Ok(c) => break c,
+            // A misconfiguration (unreadable CA, scheme/CA mismatch) does not heal by waiting.
+            Err(e @ RpcError::Security(_)) => return Err(e),
             Err(e)
                 if t0.elapsed() < cfg.connect_patience && !*stop.borrow() && !*drain.borrow() =>
             {
