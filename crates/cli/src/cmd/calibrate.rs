@@ -380,6 +380,7 @@ fn run_missing(a: &CalibrateArgs, runs: &mut Vec<Run>) -> anyhow::Result<usize> 
             "window_strain": s.window_strain,
             "strain_budget": s.strain_budget,
             "seed": s.seed,
+            "max_overlap": a.max_overlap,
             "cpu_s": cpu,
             "wall_s": w0.elapsed().as_secs_f64(),
         });

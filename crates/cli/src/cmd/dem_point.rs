@@ -172,6 +172,7 @@ fn run_point(
         "delta_l": a.delta_l,
         "seed": a.seed,
         "threads": a.threads,
+        "max_overlap": a.max_overlap,
         "shear_seconds": shear_s,
         "seconds_per_strain": shear_s / m.strain,
     });
