@@ -137,55 +137,6 @@ fn read_csv(path: &Path) -> Result<Table> {
     Ok(Table { columns, rows })
 }
 
-/// Reads a closure table (CSV, `#` comments allowed; columns `mu_p, mu_c, mu_d, I0, phi_c,
-/// phi_m`, others ignored, e.g. the `*_se` of `sweep calibrate`), interpolated by
-/// `Closure::from_rows` (monotone PCHIP per column, constant outside the table).
-pub fn read_closure_csv(path: &Path) -> Result<sweep_physics::Closure> {
-    let table = read_csv(path)?;
-    let cols = ["mu_p", "mu_c", "mu_d", "I0", "phi_c", "phi_m"];
-    let mut idx = Vec::new();
-    for c in cols {
-        idx.push(table.columns.iter().position(|x| x == c).ok_or_else(|| {
-            DiagnoseError::MissingColumn {
-                path: path.to_path_buf(),
-                column: c.into(),
-                have: table.columns.join(", "),
-            }
-        })?);
-    }
-    let mut rows = Vec::new();
-    for (r, rec) in table.rows.iter().enumerate() {
-        let mut v = [0.0; 6];
-        for (k, &i) in idx.iter().enumerate() {
-            let cell = rec.get(i).map_or("", String::as_str);
-            v[k] = cell
-                .parse::<f64>()
-                .ok()
-                .filter(|x| x.is_finite())
-                .ok_or_else(|| DiagnoseError::BadCell {
-                    path: path.to_path_buf(),
-                    row: r + 1,
-                    column: cols[k].into(),
-                    value: cell.into(),
-                    reason: "not a finite number".into(),
-                })?;
-        }
-        rows.push(sweep_physics::ClosureRow {
-            mu_p: v[0],
-            mu_c: v[1],
-            mu_d: v[2],
-            i0: v[3],
-            phi_c: v[4],
-            phi_m: v[5],
-        });
-    }
-    sweep_physics::Closure::from_rows(rows).map_err(|e| DiagnoseError::InvalidParameter {
-        name: "closure table".into(),
-        value: path.display().to_string(),
-        reason: e.to_string(),
-    })
-}
-
 fn csv_err(path: &Path, e: csv::Error) -> DiagnoseError {
     if let csv::ErrorKind::Io(_) = e.kind() {
         if let csv::ErrorKind::Io(ioe) = e.into_kind() {

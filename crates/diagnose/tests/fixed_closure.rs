@@ -4,12 +4,12 @@
 //! the synthetic truth (`truth.rs`).
 
 use sweep_diagnose::models::{BaseKind, CLOSURE_K2};
-use sweep_diagnose::recordings::read_closure_csv;
 use sweep_diagnose::rheo::diagnose_rheology_closure;
 use sweep_diagnose::truth::{synth_rheology, Campaign, Hidden, TruthMaterial};
-use sweep_physics::{Closure, ClosureParams};
+use sweep_physics::{Closure, ClosureParams, ClosureRow};
 
-fn write_table(path: &std::path::Path, m: &TruthMaterial) {
+/// The truth's closure sampled at 11 values of μ_p, as rows of a closure table.
+fn table_of(m: &TruthMaterial) -> Closure {
     let cp = |a: [f64; 5]| ClosureParams {
         mu_c: a[0],
         mu_d: a[1],
@@ -18,25 +18,27 @@ fn write_table(path: &std::path::Path, m: &TruthMaterial) {
         phi_m: a[4],
     };
     let c = Closure::sigmoid(cp(m.zero), cp(m.dry), 0.5, CLOSURE_K2.sqrt()).unwrap();
-    let mut text = String::from("# truth closure\nmu_p,mu_c,mu_d,I0,phi_c,phi_m,mu_c_se\n");
-    for k in 0..=10 {
-        let mu_p = 0.05 * k as f64;
-        let p = c.at(mu_p);
-        text += &format!(
-            "{mu_p},{},{},{},{},{},0.01\n",
-            p.mu_c, p.mu_d, p.i0, p.phi_c, p.phi_m
-        );
-    }
-    std::fs::write(path, text).unwrap();
+    let rows = (0..=10)
+        .map(|k| {
+            let mu_p = 0.05 * k as f64;
+            let p = c.at(mu_p);
+            ClosureRow {
+                mu_p,
+                mu_c: p.mu_c,
+                mu_d: p.mu_d,
+                i0: p.i0,
+                phi_c: p.phi_c,
+                phi_m: p.phi_m,
+            }
+        })
+        .collect();
+    Closure::from_rows(rows).unwrap()
 }
 
 #[test]
 fn fixed_closure_calibrates_two_parameters_and_finds_the_spread() {
-    let tmp = tempfile::tempdir().unwrap();
-    let path = tmp.path().join("closure.csv");
     let m = TruthMaterial::default();
-    write_table(&path, &m);
-    let closure = read_closure_csv(&path).unwrap();
+    let closure = table_of(&m);
     let c = Campaign::default();
 
     let pts = synth_rheology(Hidden::None, &m, &c, 7);
@@ -73,20 +75,4 @@ fn fixed_closure_calibrates_two_parameters_and_finds_the_spread() {
         d.chi2_dof_before, d.chi2_dof_after
     );
     assert!(lo <= x && x <= hi, "{x} not in [{lo}, {hi}]");
-}
-
-#[test]
-fn closure_table_errors_name_row_and_column() {
-    let tmp = tempfile::tempdir().unwrap();
-    let path = tmp.path().join("c.csv");
-    std::fs::write(&path, "mu_p,mu_c,mu_d,I0,phi_c\n0.1,0.3,0.6,0.3,0.6\n").unwrap();
-    let e = read_closure_csv(&path).unwrap_err().to_string();
-    assert!(e.contains("missing required column `phi_m`"), "{e}");
-    std::fs::write(
-        &path,
-        "mu_p,mu_c,mu_d,I0,phi_c,phi_m\n0.1,0.3,0.6,0.3,0.6,0.5\n0.5,abc,0.7,0.3,0.58,0.48\n",
-    )
-    .unwrap();
-    let e = read_closure_csv(&path).unwrap_err().to_string();
-    assert!(e.contains("row 2") && e.contains("`mu_c`"), "{e}");
 }

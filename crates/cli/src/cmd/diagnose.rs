@@ -30,7 +30,7 @@ pub struct DiagnoseArgs {
     /// With an atlas base: the ΔL at which the atlas is read (default: its only level).
     #[arg(long)]
     pub delta_l: Option<f64>,
-    /// A closure table (CSV: mu_p, mu_c, mu_d, I0, phi_c, phi_m, e.g. from `sweep calibrate`) to
+    /// A closure table (CSV or Parquet: mu_p, mu_c, mu_d, I0, phi_c, phi_m, e.g. from `sweep calibrate`) to
     /// use instead of calibrating the closure's end values: the base model then has 2 free
     /// parameters (log10 L*_inf, log10 B). Mean-field bases only.
     #[arg(long)]
@@ -58,7 +58,10 @@ pub fn run(args: DiagnoseArgs) -> anyhow::Result<ExitCode> {
             };
             let (pb, d) = match (kind, &args.closure) {
                 (Some(kind), Some(path)) => {
-                    let closure = recordings::read_closure_csv(path)
+                    // The loader the grids' `closure:` uses (CSV or Parquet, rows checked).
+                    let rows = sweep_store::load_closure_table(path)
+                        .with_context(|| format!("--closure {}", path.display()))?;
+                    let closure = sweep_physics::Closure::from_rows(rows)
                         .with_context(|| format!("--closure {}", path.display()))?;
                     sweep_diagnose::rheo::diagnose_rheology_closure(
                         r.points.clone(),
