@@ -394,11 +394,7 @@ impl RheoFamily {
         mech: Option<(Mechanism, f64)>,
         pt: &RheoPoint,
     ) -> Result<Prediction> {
-        let mut i_eff = pt.i;
-        if let Some((Mechanism::WallSlip, s)) = mech {
-            let h = pt.h.unwrap_or(f64::INFINITY);
-            i_eff = pt.i / (1.0 + s * pt.d / h);
-        }
+        let i_eff = bulk_inertial_number(mech, pt);
         let (pp, b_tilde) = table.state(theta, pt)?;
         let (mu, phi) = table.eval(pp, b_tilde, i_eff);
         let (mu, phi) = post_mechanism(mech, pt, b_tilde, mu, phi);
@@ -430,11 +426,7 @@ impl RheoFamily {
         mech: Option<(Mechanism, f64)>,
         pt: &RheoPoint,
     ) -> Result<Prediction> {
-        let mut i_eff = pt.i;
-        if let Some((Mechanism::WallSlip, s)) = mech {
-            let h = pt.h.unwrap_or(f64::INFINITY);
-            i_eff = pt.i / (1.0 + s * pt.d / h);
-        }
+        let i_eff = bulk_inertial_number(mech, pt);
         let b_tilde = pt.b / bp.b_scale;
         let (mu_p, p_over_pstar) = if pt.b <= 0.0 {
             // Uncoated: μ_lub(0) = μ_dry, so μ_p = μ_dry whatever 𝓛 (eq. 8).
@@ -548,6 +540,18 @@ impl RheoFamily {
         pts.iter()
             .map(|pt| self.predict(&closure, &bp, m, pt))
             .collect()
+    }
+}
+
+/// The I the bulk sees: the recorded I, or, when wall slip is the mechanism under test,
+/// I/(1 + s d/h) with s the slip length in grain diameters summed over both walls.
+fn bulk_inertial_number(mech: Option<(Mechanism, f64)>, pt: &RheoPoint) -> f64 {
+    match mech {
+        Some((Mechanism::WallSlip, s)) => {
+            let h = pt.h.unwrap_or(f64::INFINITY);
+            pt.i / (1.0 + s * pt.d / h)
+        }
+        _ => pt.i,
     }
 }
 
