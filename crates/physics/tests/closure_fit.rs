@@ -2,6 +2,8 @@
 //! synthetic points made with the closure functions plus Gaussian noise, honest standard errors
 //! (Monte-Carlo coverage), and typed errors on data that cannot determine a parameter.
 
+mod common;
+use common::Normal;
 use sweep_physics::closure_fit::{
     fit_closure, fit_mu_of_i, fit_phi_of_i, steady_points, ClosureFitConfig, DemFlowPoint,
 };
@@ -15,23 +17,6 @@ const TRUTH: ClosureParams = ClosureParams {
     phi_c: 0.585,
     phi_m: 0.47,
 };
-
-/// SplitMix64 + Box–Muller: deterministic standard normal deviates.
-struct Normal(u64);
-impl Normal {
-    fn uniform(&mut self) -> f64 {
-        self.0 = self.0.wrapping_add(0x9E37_79B9_7F4A_7C15);
-        let mut z = self.0;
-        z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
-        z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
-        z ^= z >> 31;
-        ((z >> 11) as f64 + 0.5) / (1u64 << 53) as f64
-    }
-    fn next(&mut self) -> f64 {
-        let (u, v) = (self.uniform(), self.uniform());
-        (-2.0 * u.ln()).sqrt() * (2.0 * std::f64::consts::PI * v).cos()
-    }
-}
 
 fn log_grid(lo: f64, hi: f64, n: usize) -> Vec<f64> {
     (0..n)

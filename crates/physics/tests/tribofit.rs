@@ -4,22 +4,8 @@
 use sweep_physics::tribofit::*;
 use sweep_physics::{FrictionLaw, PhysicsError};
 
-/// SplitMix64 + Box–Muller: deterministic Gaussian noise without extra dependencies.
-struct Rng(u64);
-impl Rng {
-    fn next_f64(&mut self) -> f64 {
-        self.0 = self.0.wrapping_add(0x9E37_79B9_7F4A_7C15);
-        let mut z = self.0;
-        z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
-        z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
-        z ^= z >> 31;
-        ((z >> 11) as f64 + 0.5) / (1u64 << 53) as f64
-    }
-    fn gauss(&mut self) -> f64 {
-        let (u, v) = (self.next_f64(), self.next_f64());
-        (-2.0 * u.ln()).sqrt() * (2.0 * std::f64::consts::PI * v).cos()
-    }
-}
+mod common;
+use common::Normal;
 
 const ETA: f64 = 0.75;
 
@@ -31,7 +17,7 @@ fn synthetic(
     sigma: f64,
     seed: u64,
 ) -> Vec<TriboSample> {
-    let mut rng = Rng(seed);
+    let mut rng = Normal(seed);
     let mut out = Vec::new();
     for &b in &[100e-9, 200e-9, 400e-9, 800e-9] {
         for kf in 0..8 {
@@ -39,7 +25,7 @@ fn synthetic(
             for kv in 0..5 {
                 let v = 10f64.powf(-5.0 + 3.0 * kv as f64 / 4.0);
                 let l = ETA * v * b / f_n;
-                let mu = law.mu_p(l / l_star, b / b_scale) + sigma * rng.gauss();
+                let mu = law.mu_p(l / l_star, b / b_scale) + sigma * rng.next();
                 out.push(TriboSample {
                     f_n,
                     v,
