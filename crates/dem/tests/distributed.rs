@@ -10,6 +10,35 @@ use common::sheared_small_cell;
 use sweep_dem::exchange::{Exchange, ThreadExchange};
 use sweep_dem::*;
 
+/// Builds the engine on two in-process ranks (threads joined by `ThreadExchange`), runs `body`
+/// on each with what `Engine::new_distributed` returned, and collects the results by rank.
+fn on_two_ranks<T: Send>(
+    cfg: &EngineConfig,
+    ps: &[Particle],
+    rigid: RigidBody,
+    body: impl Fn(Result<Engine<ConstantFriction>, DemError>) -> T + Sync,
+) -> Vec<T> {
+    std::thread::scope(|s| {
+        let handles: Vec<_> = ThreadExchange::group(2)
+            .into_iter()
+            .map(|ep| {
+                let (cfg, ps, body) = (cfg.clone(), ps.to_vec(), &body);
+                s.spawn(move || {
+                    let x: Arc<dyn Exchange> = Arc::new(ep);
+                    body(Engine::new_distributed(
+                        cfg,
+                        ConstantFriction(0.5),
+                        ps,
+                        Some(rigid),
+                        x,
+                    ))
+                })
+            })
+            .collect();
+        handles.into_iter().map(|h| h.join().unwrap()).collect()
+    })
+}
+
 type Outcome = (u64, Vec<Particle>, [f64; 3], f64, usize, u64);
 
 /// Steps, then reads everything a driver reads (all collective in the distributed engine).
@@ -52,25 +81,13 @@ fn two_ranks_give_the_trajectory_of_two_threads_bit_for_bit() {
         "too few rebuilds ({}) to migrate",
         threaded.0
     );
-    let ranks: Vec<Outcome> = std::thread::scope(|s| {
-        let handles: Vec<_> = ThreadExchange::group(2)
-            .into_iter()
-            .map(|ep| {
-                let (cfg, ps) = (cfg.clone(), ps.clone());
-                s.spawn(move || {
-                    let x: Arc<dyn Exchange> = Arc::new(ep);
-                    let mut eng =
-                        Engine::new_distributed(cfg, ConstantFriction(0.5), ps, Some(rigid), x)
-                            .unwrap();
-                    assert_eq!(eng.n_domains(), 2);
-                    let sizes = eng.domain_sizes();
-                    assert_eq!(sizes.len(), 2);
-                    assert_eq!(sizes.iter().sum::<usize>(), eng.n_particles());
-                    drive(&mut eng)
-                })
-            })
-            .collect();
-        handles.into_iter().map(|h| h.join().unwrap()).collect()
+    let ranks: Vec<Outcome> = on_two_ranks(&cfg, &ps, rigid, |built| {
+        let mut eng = built.unwrap();
+        assert_eq!(eng.n_domains(), 2);
+        let sizes = eng.domain_sizes();
+        assert_eq!(sizes.len(), 2);
+        assert_eq!(sizes.iter().sum::<usize>(), eng.n_particles());
+        drive(&mut eng)
     });
     for (rank, got) in ranks.iter().enumerate() {
         assert_eq!(got.0, threaded.0, "rebuilds on rank {rank}");
@@ -106,21 +123,9 @@ fn a_failing_rank_stops_every_rank_with_its_error() {
         .unwrap();
     let p = ps[j].pos;
     ps[i].pos = [p[0] + 0.3 * ps[j].radius, p[1], p[2]];
-    let errors: Vec<DemError> = std::thread::scope(|s| {
-        let handles: Vec<_> = ThreadExchange::group(2)
-            .into_iter()
-            .map(|ep| {
-                let (cfg, ps) = (cfg.clone(), ps.clone());
-                s.spawn(move || {
-                    let x: Arc<dyn Exchange> = Arc::new(ep);
-                    match Engine::new_distributed(cfg, ConstantFriction(0.5), ps, Some(rigid), x) {
-                        Ok(mut eng) => eng.run(10).unwrap_err(),
-                        Err(e) => e,
-                    }
-                })
-            })
-            .collect();
-        handles.into_iter().map(|h| h.join().unwrap()).collect()
+    let errors: Vec<DemError> = on_two_ranks(&cfg, &ps, rigid, |built| match built {
+        Ok(mut eng) => eng.run(10).unwrap_err(),
+        Err(e) => e,
     });
     let local = errors
         .iter()
