@@ -4,26 +4,20 @@
 //! closure is put into the atlas's mean-field, so the atlas holds the truth's base physics and
 //! only the 2 calibration parameters (𝓛*∞, B) are left free.
 
+mod common;
+use common::truth_closure;
 use std::path::{Path, PathBuf};
 
 use sweep_atlas::fixture::{meta, write_part, PartRow};
 use sweep_atlas::{build, AtlasOptions};
 use sweep_diagnose::atlas_base::AtlasTable;
-use sweep_diagnose::models::CLOSURE_K2;
 use sweep_diagnose::recordings::RheoPoint;
 use sweep_diagnose::rheo::diagnose_rheology_atlas;
 use sweep_diagnose::truth::{synth_rheology, Campaign, Hidden, TruthMaterial};
-use sweep_physics::{Closure, ClosureParams, FrictionLaw, MeanField};
+use sweep_physics::{FrictionLaw, MeanField};
 
 fn truth_meanfield(m: &TruthMaterial) -> MeanField {
-    let cp = |a: [f64; 5]| ClosureParams {
-        mu_c: a[0],
-        mu_d: a[1],
-        i0: a[2],
-        phi_c: a[3],
-        phi_m: a[4],
-    };
-    let closure = Closure::sigmoid(cp(m.zero), cp(m.dry), 0.5, CLOSURE_K2.sqrt()).unwrap();
+    let closure = truth_closure(m);
     MeanField::new(FrictionLaw::model(m.delta_l).unwrap(), closure)
 }
 

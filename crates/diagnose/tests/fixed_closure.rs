@@ -3,21 +3,16 @@
 //! sampled at 11 values of μ_p (the diagnosis interpolates it by PCHIP), the recordings come from
 //! the synthetic truth (`truth.rs`).
 
-use sweep_diagnose::models::{BaseKind, CLOSURE_K2};
+mod common;
+use common::truth_closure;
+use sweep_diagnose::models::BaseKind;
 use sweep_diagnose::rheo::diagnose_rheology_closure;
 use sweep_diagnose::truth::{synth_rheology, Campaign, Hidden, TruthMaterial};
-use sweep_physics::{Closure, ClosureParams, ClosureRow};
+use sweep_physics::{Closure, ClosureRow};
 
 /// The truth's closure sampled at 11 values of μ_p, as rows of a closure table.
 fn table_of(m: &TruthMaterial) -> Closure {
-    let cp = |a: [f64; 5]| ClosureParams {
-        mu_c: a[0],
-        mu_d: a[1],
-        i0: a[2],
-        phi_c: a[3],
-        phi_m: a[4],
-    };
-    let c = Closure::sigmoid(cp(m.zero), cp(m.dry), 0.5, CLOSURE_K2.sqrt()).unwrap();
+    let c = truth_closure(m);
     let rows = (0..=10)
         .map(|k| {
             let mu_p = 0.05 * k as f64;
