@@ -219,6 +219,8 @@ struct Domain {
     frozen_z: Option<[f64; 2]>,
     // ghosts only (index g - n_owned): owned index of which this ghost is a periodic image
     image_of: Vec<u32>,
+    // local indices of the ghosts of rigid-wall grains (moved by `unpack`, not sent)
+    rigid_ghosts: Vec<u32>,
     // pair list, aligned arrays
     pair_ab: Vec<[u32; 2]>,
     pair_xi: PairLanes<3>,
@@ -1164,7 +1166,7 @@ impl<F: ContactFriction> TeamCtx<'_, F> {
         let c = self.cfg;
         for (k, d) in mine.iter_mut() {
             if unpack {
-                d.unpack(*k, self.outboxes);
+                d.unpack(*k, self.outboxes, c.dt, rv);
             }
             d.pair_forces(
                 &self.law,
@@ -1291,7 +1293,10 @@ impl<F: ContactFriction> TeamCtx<'_, F> {
             };
             while !rd.done() {
                 let rec = read_record(&mut rd);
-                sl.states.push(rec.state);
+                // Per-step states for the mobile grains only, listed first (`select_ghosts`).
+                if rec.kind == Kind::Mobile.to_u8() {
+                    sl.states.push(rec.state);
+                }
                 sl.records.push(rec);
             }
             *self.outboxes[src].write() = vec![sl];
@@ -1537,6 +1542,7 @@ impl Domain {
         self.omg.truncate(n);
         self.bin_x.truncate(n);
         self.image_of.clear();
+        self.rigid_ghosts.clear();
     }
 
     /// First half kick and drift of the owned grains; returns the largest squared
@@ -1616,7 +1622,9 @@ impl Domain {
     /// Packs the per-step ghost states for every destination.
     fn pack(&self, ob: &mut [SendList]) {
         for sl in ob.iter_mut() {
-            for (k, &i) in sl.indices.iter().enumerate() {
+            // Only the mobile grains, listed first (see `select_ghosts`).
+            let n_mobile = sl.states.len();
+            for (k, &i) in sl.indices[..n_mobile].iter().enumerate() {
                 let i = i as usize;
                 sl.states[k] = GhostState {
                     pos: self.pos[i],
@@ -1627,8 +1635,13 @@ impl Domain {
         }
     }
 
-    /// Copies the per-step ghost states from the senders (in source order).
-    fn unpack(&mut self, me: usize, outboxes: &[Outbox]) {
+    /// Copies the per-step ghost states of the mobile ghosts from the senders (in source
+    /// order) and moves the rigid ghosts with the body. Each list holds its mobile grains
+    /// first; its wall grains are not sent: a frozen ghost keeps its rebuild state, and a
+    /// rigid ghost takes the owner's drift (`drift`, `Kind::Rigid`) with the same body
+    /// velocity `rigid_v` — the same operations on the same bits, so the same position, at a
+    /// third less copying per step (a third of the shear cell's grains are wall grains).
+    fn unpack(&mut self, me: usize, outboxes: &[Outbox], dt: f64, rigid_v: [f64; 3]) {
         let mut g = self.n_owned;
         for ob in outboxes {
             let ob = ob.read();
@@ -1639,9 +1652,19 @@ impl Domain {
                     self.omg[g] = st.omega;
                     g += 1;
                 }
+                g += sl.records.len() - sl.states.len();
             }
         }
         debug_assert_eq!(g, self.id.len());
+        for &g in &self.rigid_ghosts {
+            let g = g as usize;
+            self.vel[g] = rigid_v;
+            let mut p = self.pos[g];
+            for ax in 0..3 {
+                p[ax] += dt * rigid_v[ax];
+            }
+            self.pos[g] = p;
+        }
     }
 
     /// What the accessors read of a slab (owned grains, ghosts, pair lists), for
@@ -1925,10 +1948,16 @@ impl Domain {
             sl.records.clear();
             sl.states.clear();
         }
-        for dest in 0..slabs.len() {
+        // Mobile grains first, then wall grains: only the first are sent every step (`pack`,
+        // `unpack`). The order of the ghosts does not matter to the forces: each slab's pair
+        // list is sorted by ids (`build_pairs`).
+        for (dest, mobile) in (0..slabs.len()).flat_map(|d| [(d, true), (d, false)]) {
             let (x0, x1) = slabs.range(dest);
             let sl = &mut ob[dest];
             for i in 0..self.n_owned {
+                if (self.kind[i] == Kind::Mobile) != mobile {
+                    continue;
+                }
                 let x = self.pos[i][0];
                 for shift in [-geom.lx, 0.0, geom.lx] {
                     if dest == me && shift == 0.0 {
@@ -1954,7 +1983,9 @@ impl Domain {
                             src_index: i as u32,
                             state: st,
                         });
-                        sl.states.push(st);
+                        if mobile {
+                            sl.states.push(st);
+                        }
                     }
                 }
             }
@@ -1978,6 +2009,9 @@ impl Domain {
                     self.bin_x.push(r.bin_x);
                     self.image_of
                         .push(if src == me { r.src_index } else { NONE });
+                    if r.kind == Kind::Rigid.to_u8() {
+                        self.rigid_ghosts.push(self.id.len() as u32 - 1);
+                    }
                 }
             }
         }

@@ -8,8 +8,9 @@
 //!   [`Migrant`]s carrying their tangential history ([`HistoryEntry`], keyed by partner id like
 //!   LAMMPS's `fix neigh/history`), and every slab sends the static and dynamic data of its
 //!   boundary grains as [`GhostRecord`]s;
-//! * every other step, only the dynamic state ([`GhostState`]) of the same grains, in the same
-//!   order, is sent again.
+//! * every other step, only the dynamic state ([`GhostState`]) of the same grains' mobile
+//!   ones, in the same order, is sent again (wall grains move with their wall, which every
+//!   slab knows).
 //!
 //! All messages are `Copy`/`Vec` of plain structs with no pointers, so an MPI transport can send
 //! them as they are. The threaded engine passes them between slabs through per-source mailboxes
@@ -91,10 +92,13 @@ pub struct Migrant {
 pub struct SendList {
     /// Destination subdomain.
     pub dest: usize,
-    /// Indices of the sent grains in the sender's owned list (fixed between rebuilds).
+    /// Indices of the sent grains in the sender's owned list (fixed between rebuilds), the
+    /// mobile grains first, then the wall grains.
     pub indices: Vec<u32>,
-    /// Rebuild message.
+    /// Rebuild message, same order as `indices`.
     pub records: Vec<GhostRecord>,
-    /// Per-step message, same order as `indices`.
+    /// Per-step message: the states of the mobile grains, the first `states.len()` of
+    /// `indices`. Wall grains are not sent every step: a frozen grain does not move, and the
+    /// receiver moves a rigid grain with the body, as its owner does.
     pub states: Vec<GhostState>,
 }
