@@ -9,8 +9,9 @@
 //! id) and scatters every pair force into its owned grains in that order, so each grain adds
 //! its terms in an order fixed by the ids and by the positions at the rebuild (the partners it
 //! touched then, by increasing id, then the others) — the same sequence of floating-point
-//! additions in any decomposition, since every slab sees bitwise the same positions. Global sums (wall forces) run over ids in
-//! order. Rebuilds are triggered by a global maximum, which does not depend on the order of
+//! additions in any decomposition, since every slab sees bitwise the same positions. The wall
+//! forces are summed exactly on a fixed-point grid (`engine/wall_sum.rs`), so the slabs'
+//! partial sums add up to the same bits wherever the boundaries are. Rebuilds are triggered by a global maximum, which does not depend on the order of
 //! evaluation. Trajectories are therefore bitwise identical for any number of threads (tested in
 //! `tests/determinism.rs`).
 //!
@@ -18,7 +19,7 @@
 //! One `run` is one parallel region: a team of threads (thread t owns slabs t, t + team, …)
 //! steps in lockstep, separated by spinning barriers (`team.rs`): drift and pack the ghost
 //! states → barrier → (rebuild: migrate → barrier → sort, select ghosts → barrier → lists)
-//! unpack, forces → barrier → every thread sums the wall forces by id and kicks its copy of the
+//! unpack, forces → barrier → every thread adds up the slabs' exact wall-force sums and kicks its copy of the
 //! rigid body. Per step there are two barriers and no allocation; every member advances an
 //! identical copy of the shared state (`StepState`). At each rebuild the slab boundaries move
 //! towards equal working times of the members (`engine/slabs.rs`): the decomposition follows
@@ -35,8 +36,10 @@ use crate::team::SpinBarrier;
 
 mod kernel;
 mod slabs;
+mod wall_sum;
 use kernel::PairLanes;
 use slabs::{Pace, Slabs};
+use wall_sum::WallSum;
 
 const NONE: u32 = u32::MAX;
 
@@ -291,9 +294,9 @@ pub struct Engine<F: ContactFriction> {
     max_disp: Vec<AtomicU64>,
     /// Per slab: its member's working time since the last rebalance (ns, f64 bits).
     busy: Vec<AtomicU64>,
-    /// Contact force on every wall grain, by id (3 f64 bits each): written by the owning slab,
-    /// summed by every thread in id order.
-    wall_bits: Vec<AtomicU64>,
+    /// Per slab: the exact sums of the contact forces on its rigid and on its frozen wall
+    /// grains (`wall_sum.rs`), added up by every member.
+    wall_partials: Vec<WallSlot>,
     any_error: AtomicBool,
     pool: Option<rayon::ThreadPool>,
     /// Threads that step the slabs: thread t owns slabs t, t + team, …
@@ -305,8 +308,6 @@ pub struct Engine<F: ContactFriction> {
     /// (rank, message) of the first failing rank of a distributed run.
     remote_error: Mutex<Option<(usize, String)>>,
     state: StepState,
-    rigid_ids: Vec<u32>,
-    frozen_ids: Vec<u32>,
     n_particles: usize,
 }
 
@@ -407,8 +408,6 @@ impl<F: ContactFriction> Engine<F> {
         let mut seen = vec![false; n];
         let mut r_max: f64 = 0.0;
         let mut rayleigh = f64::INFINITY;
-        let mut rigid_ids = Vec::new();
-        let mut frozen_ids = Vec::new();
         for p in &particles {
             let idx = p.id as usize;
             if idx >= n || seen[idx] {
@@ -435,12 +434,9 @@ impl<F: ContactFriction> Engine<F> {
                     let rho = p.mass / (4.0 / 3.0 * std::f64::consts::PI * p.radius.powi(3));
                     rayleigh = rayleigh.min(cfg.material.rayleigh_time(p.radius, rho));
                 }
-                Kind::Rigid => rigid_ids.push(p.id),
-                Kind::Frozen => frozen_ids.push(p.id),
+                Kind::Rigid | Kind::Frozen => {}
             }
         }
-        rigid_ids.sort_unstable();
-        frozen_ids.sort_unstable();
         if rayleigh.is_finite() && cfg.dt > MAX_DT_OVER_RAYLEIGH * rayleigh {
             return Err(DemError::TimeStepTooLarge {
                 dt: cfg.dt,
@@ -547,7 +543,7 @@ impl<F: ContactFriction> Engine<F> {
                 .collect(),
             max_disp: (0..n_dom).map(|_| AtomicU64::new(0)).collect(),
             busy: (0..n_dom).map(|_| AtomicU64::new(0)).collect(),
-            wall_bits: (0..3 * n).map(|_| AtomicU64::new(0)).collect(),
+            wall_partials: (0..n_dom).map(|_| WallSlot::default()).collect(),
             any_error: AtomicBool::new(false),
             domains,
             pool,
@@ -570,8 +566,6 @@ impl<F: ContactFriction> Engine<F> {
                 ref_strain: 0.0,
                 slabs,
             },
-            rigid_ids,
-            frozen_ids,
             n_particles: n,
         };
         eng.advance(Phase::Init)?;
@@ -644,10 +638,8 @@ impl<F: ContactFriction> Engine<F> {
             migrants: &self.migrants,
             max_disp: &self.max_disp,
             busy: &self.busy,
-            wall_bits: &self.wall_bits,
+            wall_partials: &self.wall_partials,
             any_error: &self.any_error,
-            rigid_ids: &self.rigid_ids,
-            frozen_ids: &self.frozen_ids,
             barrier: &barrier,
             exchange: self.exchange.as_deref(),
             remote_error: &self.remote_error,
@@ -798,12 +790,12 @@ impl<F: ContactFriction> Engine<F> {
         self.state.rigid.as_mut()
     }
 
-    /// Total contact force on the rigid grains at the last step (N), summed in id order.
+    /// Total contact force on the rigid grains at the last step (N), summed exactly (`wall_sum.rs`).
     pub fn rigid_contact_force(&self) -> [f64; 3] {
         self.state.rigid_force
     }
 
-    /// Total contact force on the frozen grains at the last step (N), summed in id order.
+    /// Total contact force on the frozen grains at the last step (N), summed exactly (`wall_sum.rs`).
     pub fn frozen_contact_force(&self) -> [f64; 3] {
         self.state.frozen_force
     }
@@ -984,10 +976,8 @@ struct TeamCtx<'a, F: ContactFriction> {
     migrants: &'a [Mutex<Vec<Vec<Migrant>>>],
     max_disp: &'a [AtomicU64],
     busy: &'a [AtomicU64],
-    wall_bits: &'a [AtomicU64],
+    wall_partials: &'a [WallSlot],
     any_error: &'a AtomicBool,
-    rigid_ids: &'a [u32],
-    frozen_ids: &'a [u32],
     barrier: &'a SpinBarrier,
     exchange: Option<&'a dyn Exchange>,
     remote_error: &'a Mutex<Option<(usize, String)>>,
@@ -1007,6 +997,31 @@ fn lock<T>(m: &Mutex<T>) -> std::sync::MutexGuard<'_, T> {
 #[derive(Default)]
 #[repr(align(128))]
 struct Outbox(RwLock<Vec<SendList>>);
+
+/// One slab's wall-force partial sums ([rigid, frozen] as 2 × 6 integer words): written by its
+/// member after the forces, read by every member after the barrier. Own cache lines, as
+/// [`Outbox`].
+#[derive(Default)]
+#[repr(align(128))]
+struct WallSlot([AtomicU64; 12]);
+
+impl WallSlot {
+    fn store(&self, sums: [WallSum; 2]) {
+        self.set_words(std::array::from_fn(|k| sums[k / 6].to_words()[k % 6]));
+    }
+    fn set_words(&self, words: [u64; 12]) {
+        for (slot, w) in self.0.iter().zip(words) {
+            slot.store(w, Ordering::Relaxed);
+        }
+    }
+    fn words(&self) -> [u64; 12] {
+        std::array::from_fn(|k| self.0[k].load(Ordering::Relaxed))
+    }
+    fn load(&self) -> [WallSum; 2] {
+        let w = self.words();
+        [0, 6].map(|o| WallSum::from_words(std::array::from_fn(|k| w[o + k])))
+    }
+}
 
 impl Outbox {
     fn read(&self) -> std::sync::RwLockReadGuard<'_, Vec<SendList>> {
@@ -1177,7 +1192,8 @@ impl<F: ContactFriction> TeamCtx<'_, F> {
                 st.step,
                 record,
             );
-            d.finish(c.gravity, c.drag, c.dt, kick, st.step, rv, self.wall_bits);
+            let walls = d.finish(c.gravity, c.drag, c.dt, kick, st.step, rv);
+            self.wall_partials[*k].store(walls);
             if d.err.is_some() {
                 self.any_error.store(true, Ordering::Release);
             }
@@ -1319,11 +1335,8 @@ impl<F: ContactFriction> TeamCtx<'_, F> {
             }
             None => w.u8(0),
         }
-        for i in 0..d.n_owned {
-            if d.kind[i] != Kind::Mobile {
-                w.u32(d.id[i]);
-                w.v3(d.ft[i].force());
-            }
+        for word in self.wall_partials[*me].words() {
+            w.u64(word);
         }
         for (src, m) in pace.waiting(|| x.all_gather(w.0)).iter().enumerate() {
             let mut rd = Reader::new(m);
@@ -1335,33 +1348,25 @@ impl<F: ContactFriction> TeamCtx<'_, F> {
                     *re = Some((src, msg));
                 }
             }
-            if src == *me {
-                continue;
-            }
-            while !rd.done() {
-                let b = 3 * rd.u32() as usize;
-                for (ax, v) in rd.v3().iter().enumerate() {
-                    self.wall_bits[b + ax].store(v.to_bits(), Ordering::Relaxed);
-                }
+            let words: [u64; 12] = std::array::from_fn(|_| rd.u64());
+            if src != *me {
+                self.wall_partials[src].set_words(words);
             }
         }
         true
     }
 
-    /// Total contact forces on the rigid and on the frozen grains, summed in id order.
+    /// Total contact forces on the rigid and on the frozen grains: the slabs' exact partial
+    /// sums added up, which gives the same bits wherever the slab boundaries are.
     fn wall_sums(&self, st: &mut StepState) {
-        let sum = |ids: &[u32]| {
-            let mut s = [0.0; 3];
-            for &id in ids {
-                let b = 3 * id as usize;
-                for (ax, v) in s.iter_mut().enumerate() {
-                    *v += f64::from_bits(self.wall_bits[b + ax].load(Ordering::Relaxed));
-                }
-            }
-            s
-        };
-        st.rigid_force = sum(self.rigid_ids);
-        st.frozen_force = sum(self.frozen_ids);
+        let mut total = [WallSum::default(); 2];
+        for slot in self.wall_partials {
+            let part = slot.load();
+            total[0].merge(&part[0]);
+            total[1].merge(&part[1]);
+        }
+        st.rigid_force = total[0].total();
+        st.frozen_force = total[1].total();
     }
 }
 
@@ -2216,18 +2221,19 @@ impl Domain {
         kick: bool,
         step: u64,
         rigid_v: [f64; 3],
-        wall_bits: &[AtomicU64],
-    ) {
+    ) -> [WallSum; 2] {
         // The shear cell has neither gravity nor drag: skip the division for the mass then, and
         // the sums stay the contact sums.
         let gravity = g != [0.0; 3];
         let body_forces = gravity || drag > 0.0;
         // Slices of one length, taken once (see `drift`).
         let n = self.n_owned;
-        let (kind, id) = (&self.kind[..n], &self.id[..n]);
+        let kind = &self.kind[..n];
         let (inv_m, inv_i) = (&self.inv_m[..n], &self.inv_i[..n]);
         let (ft, vel, omg) = (&mut self.ft[..n], &mut self.vel[..n], &mut self.omg[..n]);
         let mut first_bad = None;
+        // [rigid, frozen]
+        let mut walls = [WallSum::default(); 2];
         for i in 0..n {
             let mut f = ft[i].force();
             let mut t = ft[i].torque();
@@ -2264,16 +2270,12 @@ impl Domain {
                         first_bad = Some(i);
                     }
                 }
-                // Wall grains publish their contact force for the id-ordered sums.
-                wall => {
-                    if wall == Kind::Rigid {
-                        vel[i] = rigid_v;
-                    }
-                    let b = 3 * id[i] as usize;
-                    for (ax, v) in f.iter().enumerate() {
-                        wall_bits[b + ax].store(v.to_bits(), Ordering::Relaxed);
-                    }
+                // Wall grains add their contact force to this slab's exact sums.
+                Kind::Rigid => {
+                    vel[i] = rigid_v;
+                    walls[0].add(f);
                 }
+                Kind::Frozen => walls[1].add(f),
             }
             if body_forces {
                 ft[i] = ForceTorque::new(f, t);
@@ -2286,6 +2288,7 @@ impl Domain {
                 field: "position/velocity",
             });
         }
+        walls
     }
 }
 

@@ -111,6 +111,9 @@ impl Writer {
     pub(crate) fn f64(&mut self, v: f64) {
         self.0.extend_from_slice(&v.to_le_bytes());
     }
+    pub(crate) fn u64(&mut self, v: u64) {
+        self.0.extend_from_slice(&v.to_le_bytes());
+    }
     pub(crate) fn v3(&mut self, v: [f64; 3]) {
         for x in v {
             self.f64(x);
@@ -152,6 +155,9 @@ impl<'a> Reader<'a> {
     }
     pub(crate) fn f64(&mut self) -> f64 {
         f64::from_le_bytes(self.take(8).try_into().expect("8 bytes"))
+    }
+    pub(crate) fn u64(&mut self) -> u64 {
+        u64::from_le_bytes(self.take(8).try_into().expect("8 bytes"))
     }
     pub(crate) fn v3(&mut self) -> [f64; 3] {
         [self.f64(), self.f64(), self.f64()]
