@@ -58,16 +58,16 @@ for name,site in [("sync_states",0),("sync_forces",1),("sync_migrants",2),("sync
     rep(old, old+f"        crate::team::SITE.with(|c| c.set({site}));\n")
 rep("        st.slabs.rebalance(&busy);\n","        if std::env::var_os(\"NOBAL\").is_none() { st.slabs.rebalance(&busy); }\n")
 rep("""            if unpack {
-                d.unpack(*k, self.outboxes);
+                d.unpack(*k, self.outboxes, c.dt, rv);
             }
             d.pair_forces(""","""            let t0 = std::time::Instant::now();
             if unpack {
-                d.unpack(*k, self.outboxes);
+                d.unpack(*k, self.outboxes, c.dt, rv);
             }
             let t1 = std::time::Instant::now();
             d.pair_forces(""")
-rep("""            d.finish(c.gravity, c.drag, c.dt, kick, st.step, rv, self.wall_bits);""","""            let t2 = std::time::Instant::now();
-            d.finish(c.gravity, c.drag, c.dt, kick, st.step, rv, self.wall_bits);
+rep("""            let walls = d.finish(c.gravity, c.drag, c.dt, kick, st.step, rv);""","""            let t2 = std::time::Instant::now();
+            let walls = d.finish(c.gravity, c.drag, c.dt, kick, st.step, rv);
             let t3 = std::time::Instant::now();
             crate::team::PH.with(|p| { let mut p = p.borrow_mut(); p[0] += (t1-t0).as_nanos() as u64; p[1] += (t2-t1).as_nanos() as u64; p[2] += (t3-t2).as_nanos() as u64; });""")
 rep("""            for (k, d) in mine.iter_mut() {

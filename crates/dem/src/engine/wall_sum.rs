@@ -4,19 +4,21 @@
 //! added together. With floating-point partial sums the total would depend on where the slab
 //! boundaries fall (floating-point addition is not associative), and the boundaries follow
 //! the machine's timing (`slabs.rs`). So every force component is cut, exactly, into two
-//! integers on fixed grids, f = h 2⁻²⁰ + l 2⁻⁶⁴ + r with |r| < 2⁻⁶⁴ N, and the integers are
+//! integers on fixed grids, f = h 2⁻²⁰ + l 2⁻⁶⁴ + r with |r| ≤ 2⁻⁶⁵ N, and the integers are
 //! summed: integer addition is associative, so any grouping of the grains gives the same
-//! bits, at one multiply and one conversion per part (a single i128 conversion would be a
-//! library call per component).
+//! bits, at a few vector additions per force (a conversion to i128 would be a library call
+//! per component).
 //!
 //! Resolution 2⁻⁶⁴ N ≈ 5.4·10⁻²⁰ N per grain (the shear cell's wall grains carry ~10⁻³ N,
-//! whose f64 spacing is 2·10⁻¹⁹ N); range |f| < 2⁴³ N per grain, and up to 2¹⁹ wall grains
+//! whose f64 spacing is 2·10⁻¹⁹ N); range |f| < 2³¹ N per grain, and up to 2¹⁹ wall grains
 //! per slab before the fine sums could overflow (they wrap, never trap).
 
 /// 2²⁰: the coarse grid is 2⁻²⁰ N.
 const COARSE: f64 = (1u64 << 20) as f64;
 /// 2⁴⁴: the fine grid divides the coarse one into 2⁴⁴ steps of 2⁻⁶⁴ N.
 const FINE: f64 = (1u64 << 44) as f64;
+/// 1.5·2⁵²: x + MAGIC holds round(x) in its low mantissa bits for |x| < 2⁵¹.
+const MAGIC: f64 = 6755399441055744.0;
 /// 2⁻⁶⁴: the fine grid's step (N).
 const FINE_STEP: f64 = 1.0 / ((1u64 << 32) as f64 * (1u64 << 32) as f64);
 
@@ -32,15 +34,25 @@ impl WallSum {
     /// Adds one force.
     #[inline(always)]
     pub(super) fn add(&mut self, f: [f64; 3]) {
+        // Rounding to an integer by adding 1.5·2⁵², which leaves round(x) in the low bits of
+        // the mantissa (for |x| < 2⁵¹): plain additions and subtractions, where converting
+        // each component with `as i64` made the 1-thread `finish` of the shear cell (1,339
+        // wall grains) ~3 µs a step slower. Both parts are exact: scaling by a power of two, adding and removing the
+        // magic number (round(x) is a float), and x − round(x). A NaN gives garbage integers,
+        // never a trap; a non-finite force is reported by the grain it acts on.
+        let magic_bits = MAGIC.to_bits() as i64;
+        let mut coarse = [0i64; 4];
+        let mut fine = [0i64; 4];
+        let x: [f64; 4] = [f[0] * COARSE, f[1] * COARSE, f[2] * COARSE, 0.0];
+        for ax in 0..4 {
+            let shifted = x[ax] + MAGIC;
+            coarse[ax] = (shifted.to_bits() as i64).wrapping_sub(magic_bits);
+            let rest = (x[ax] - (shifted - MAGIC)) * FINE;
+            fine[ax] = ((rest + MAGIC).to_bits() as i64).wrapping_sub(magic_bits);
+        }
         for ax in 0..3 {
-            // Exact: scaling by a power of two, and a float minus its truncation (the
-            // fractional part of a float is a float). `as` truncates toward zero, maps NaN to
-            // 0 and saturates; a non-finite force is reported by the grain it acts on.
-            let scaled = f[ax] * COARSE;
-            let coarse = scaled as i64;
-            let fine = ((scaled - coarse as f64) * FINE) as i64;
-            self.coarse[ax] = self.coarse[ax].wrapping_add(coarse);
-            self.fine[ax] = self.fine[ax].wrapping_add(fine);
+            self.coarse[ax] = self.coarse[ax].wrapping_add(coarse[ax]);
+            self.fine[ax] = self.fine[ax].wrapping_add(fine[ax]);
         }
     }
 
