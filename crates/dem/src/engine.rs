@@ -1901,10 +1901,15 @@ impl Domain {
         let n = self.n_owned;
         let g = self.grid(geom);
         let (_, ny, nz, ..) = g;
-        let mut keys: Vec<(u32, u32)> = (0..n)
+        // Mobile grains first, then the wall grains, each group in cell order: the per-grain
+        // loops (`drift`, `finish`) branch on the kind, and cell order alone alternates
+        // frozen, mobile and rigid runs in every column of cells (two mispredicted branches
+        // per column and loop). Nothing computed depends on this order (see the module docs).
+        let mut keys: Vec<((bool, u32), u32)> = (0..n)
             .map(|i| {
                 let (ix, iy, iz) = self.cell_coords(i, geom, &g);
-                (((ix * ny + iy) * nz + iz) as u32, self.id[i])
+                let cell = ((ix * ny + iy) * nz + iz) as u32;
+                ((self.kind[i] != Kind::Mobile, cell), self.id[i])
             })
             .collect();
         keys.sort_unstable();
