@@ -1007,7 +1007,14 @@ struct WallSlot([AtomicU64; 12]);
 
 impl WallSlot {
     fn store(&self, sums: [WallSum; 2]) {
-        self.set_words(std::array::from_fn(|k| sums[k / 6].to_words()[k % 6]));
+        let [rigid, frozen] = sums.map(WallSum::to_words);
+        self.set_words(std::array::from_fn(|k| {
+            if k < 6 {
+                rigid[k]
+            } else {
+                frozen[k - 6]
+            }
+        }));
     }
     fn set_words(&self, words: [u64; 12]) {
         for (slot, w) in self.0.iter().zip(words) {
@@ -1589,12 +1596,8 @@ impl Domain {
                 }
                 Kind::Rigid => {
                     vel[i] = rigid_v;
-                    let mut p = pos[i];
-                    for ax in 0..3 {
-                        p[ax] += dt * rigid_v[ax];
-                    }
-                    pos[i] = p;
-                    p
+                    pos[i] = rigid_drift(pos[i], rigid_v, dt);
+                    pos[i]
                 }
                 // Frozen grains do move relative to a reference shear flow, by
                 // d = −γ (z₀ − z0) x̂ (they have not moved since the rebuild): largest at the
@@ -1644,7 +1647,7 @@ impl Domain {
     /// order) and moves the rigid ghosts with the body. Each list holds its mobile grains
     /// first; its wall grains are not sent: a frozen ghost keeps its rebuild state, and a
     /// rigid ghost takes the owner's drift (`drift`, `Kind::Rigid`) with the same body
-    /// velocity `rigid_v` — the same operations on the same bits, so the same position, at a
+    /// velocity `rigid_v` ([`rigid_drift`]: the same operations on the same bits, so the same position), at a
     /// third less copying per step (a third of the shear cell's grains are wall grains).
     fn unpack(&mut self, me: usize, outboxes: &[Outbox], dt: f64, rigid_v: [f64; 3]) {
         let mut g = self.n_owned;
@@ -1664,11 +1667,7 @@ impl Domain {
         for &g in &self.rigid_ghosts {
             let g = g as usize;
             self.vel[g] = rigid_v;
-            let mut p = self.pos[g];
-            for ax in 0..3 {
-                p[ax] += dt * rigid_v[ax];
-            }
-            self.pos[g] = p;
+            self.pos[g] = rigid_drift(self.pos[g], rigid_v, dt);
         }
     }
 
@@ -1958,16 +1957,14 @@ impl Domain {
             sl.records.clear();
             sl.states.clear();
         }
-        // Mobile grains first, then wall grains: only the first are sent every step (`pack`,
-        // `unpack`). The order of the ghosts does not matter to the forces: each slab's pair
-        // list is sorted by ids (`build_pairs`).
-        for (dest, mobile) in (0..slabs.len()).flat_map(|d| [(d, true), (d, false)]) {
+        // Each list takes its grains in owned order, which `spatial_sort` makes mobile grains
+        // first: only those are sent every step (`pack`, `unpack`). The order of the ghosts
+        // does not matter to the forces: each slab's pair list is sorted by ids (`build_pairs`).
+        for dest in 0..slabs.len() {
             let (x0, x1) = slabs.range(dest);
             let sl = &mut ob[dest];
             for i in 0..self.n_owned {
-                if (self.kind[i] == Kind::Mobile) != mobile {
-                    continue;
-                }
+                let mobile = self.kind[i] == Kind::Mobile;
                 let x = self.pos[i][0];
                 for shift in [-geom.lx, 0.0, geom.lx] {
                     if dest == me && shift == 0.0 {
@@ -1994,6 +1991,11 @@ impl Domain {
                             state: st,
                         });
                         if mobile {
+                            debug_assert_eq!(
+                                sl.states.len() + 1,
+                                sl.records.len(),
+                                "mobile grains first"
+                            );
                             sl.states.push(st);
                         }
                     }
@@ -2295,6 +2297,13 @@ impl Domain {
         }
         walls
     }
+}
+
+/// A rigid-wall grain's drift over one step: its owner (`drift`) and every slab holding it as
+/// a ghost (`unpack`) call this, so all copies of the grain move to the same bits.
+#[inline(always)]
+fn rigid_drift(p: [f64; 3], rigid_v: [f64; 3], dt: f64) -> [f64; 3] {
+    std::array::from_fn(|ax| p[ax] + dt * rigid_v[ax])
 }
 
 fn permute<T: Copy>(v: &mut [T], perm: &[u32]) {
