@@ -35,6 +35,7 @@ use crate::halo::{GhostRecord, GhostState, HistoryEntry, Migrant, SendList};
 use crate::team::SpinBarrier;
 
 mod kernel;
+mod lanes;
 mod slabs;
 mod wall_sum;
 use kernel::PairLanes;

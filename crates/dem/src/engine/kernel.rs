@@ -4,9 +4,10 @@
 //!
 //! Why lanes: the loop is most of a step's time (`docs/dem.md`, "Performance"), and each
 //! touching pair is a chain of square roots and divisions that scalar code issues one at a
-//! time. The list is cut into chunks of four pairs computed side by side (`V<4>`, which the
-//! compiler maps onto 256-bit vector instructions when the CPU has AVX2, checked at run time);
-//! the last `len % 4` pairs take the same code with one lane.
+//! time. The list is cut into chunks of four pairs computed side by side, written once over the
+//! lane interface of `lanes.rs`: in AVX2 registers (`A4`) when the CPU has AVX2, checked at run
+//! time, else in portable arrays (`V<4>`); the last `len % 4` pairs take the same code with one
+//! lane (`V<1>`).
 //!
 //! Why the results do not depend on the chunking, to the bit: every lane performs the same
 //! IEEE operations in the same order as the one-lane code (no fused multiply-add: Rust never
@@ -16,8 +17,10 @@
 //! bit on contacts that exercise every branch.
 
 use std::array::from_fn;
-use std::ops::{Add, Div, Mul, Neg, Sub};
 
+#[cfg(target_arch = "x86_64")]
+use super::lanes::A4;
+use super::lanes::{cross, dot, scale, select3, Lanes, Mask, V};
 use super::{Domain, ForceTorque, Geom, PairAux, NONE};
 use crate::contact::{ContactFriction, ContactLaw};
 use crate::error::DemError;
@@ -51,149 +54,31 @@ impl<const K: usize> PairLanes<K> {
     /// Pairs `p0 .. p0 + N` as K lane vectors (one block's rows when N = 4 and p0 is a
     /// multiple of 4, as in every chunk).
     #[inline(always)]
-    fn load<const N: usize>(&self, p0: usize) -> [V<N>; K] {
+    fn load<const N: usize, L: Lanes<N>>(&self, p0: usize) -> [L; K] {
         if N == 4 && p0.is_multiple_of(4) {
             let b = &self.blocks[p0 / 4];
-            from_fn(|c| V(from_fn(|l| b[c][l])))
+            // (`l % 4` is `l` here; it only lets the branch type-check for N ≠ 4.)
+            from_fn(|c| L::from_array(from_fn(|l| b[c][l % 4])))
         } else {
             let rows: [[f64; K]; N] = from_fn(|l| self.get(p0 + l));
-            from_fn(|c| V(from_fn(|l| rows[l][c])))
+            from_fn(|c| L::from_array(from_fn(|l| rows[l][c])))
         }
     }
     #[inline(always)]
-    fn store<const N: usize>(&mut self, p0: usize, v: [V<N>; K]) {
+    fn store<const N: usize, L: Lanes<N>>(&mut self, p0: usize, v: [L; K]) {
+        let rows: [[f64; N]; K] = v.map(L::to_array);
         if N == 4 && p0.is_multiple_of(4) {
             let b = &mut self.blocks[p0 / 4];
             // (`l % N` is `l` here; it only lets the branch type-check for N ≠ 4.)
             for c in 0..K {
-                b[c] = from_fn(|l| v[c].0[l % N]);
+                b[c] = from_fn(|l| rows[c][l % N]);
             }
         } else {
             for l in 0..N {
-                self.set(p0 + l, from_fn(|c| v[c].0[l]));
+                self.set(p0 + l, from_fn(|c| rows[c][l]));
             }
         }
     }
-}
-
-/// `N` doubles computed side by side; every operation is lane-wise.
-#[derive(Clone, Copy, Debug, PartialEq)]
-struct V<const N: usize>([f64; N]);
-
-/// `N` lane conditions, each all ones (true) or all zeros (false): the layout of a vector
-/// comparison's result, so that no conversion is needed between comparisons and selects.
-#[derive(Clone, Copy, Debug)]
-struct M<const N: usize>([i64; N]);
-
-#[inline(always)]
-fn lane_mask(b: bool) -> i64 {
-    -i64::from(b)
-}
-
-impl<const N: usize> V<N> {
-    #[inline(always)]
-    fn splat(x: f64) -> Self {
-        V([x; N])
-    }
-    #[inline(always)]
-    fn sqrt(self) -> Self {
-        V(from_fn(|l| self.0[l].sqrt()))
-    }
-    #[inline(always)]
-    fn lt(self, o: Self) -> M<N> {
-        M(from_fn(|l| lane_mask(self.0[l] < o.0[l])))
-    }
-    #[inline(always)]
-    fn gt(self, o: Self) -> M<N> {
-        M(from_fn(|l| lane_mask(self.0[l] > o.0[l])))
-    }
-}
-
-impl<const N: usize> M<N> {
-    #[inline(always)]
-    fn any(self) -> bool {
-        self.0.iter().fold(0, |a, &b| a | b) != 0
-    }
-    #[inline(always)]
-    fn and(self, o: Self) -> Self {
-        M(from_fn(|l| self.0[l] & o.0[l]))
-    }
-    #[inline(always)]
-    fn not(self) -> Self {
-        M(from_fn(|l| !self.0[l]))
-    }
-    /// Lane-wise `if self { a } else { b }`.
-    #[inline(always)]
-    fn select(self, a: V<N>, b: V<N>) -> V<N> {
-        V(from_fn(|l| if self.0[l] != 0 { a.0[l] } else { b.0[l] }))
-    }
-    #[inline(always)]
-    fn select3(self, a: [V<N>; 3], b: [V<N>; 3]) -> [V<N>; 3] {
-        [
-            self.select(a[0], b[0]),
-            self.select(a[1], b[1]),
-            self.select(a[2], b[2]),
-        ]
-    }
-}
-
-macro_rules! lanewise {
-    ($tr:ident, $f:ident, $op:tt) => {
-        impl<const N: usize> $tr for V<N> {
-            type Output = V<N>;
-            #[inline(always)]
-            fn $f(self, o: V<N>) -> V<N> {
-                V(from_fn(|l| self.0[l] $op o.0[l]))
-            }
-        }
-    };
-}
-lanewise!(Add, add, +);
-lanewise!(Sub, sub, -);
-lanewise!(Mul, mul, *);
-lanewise!(Div, div, /);
-
-impl<const N: usize> Neg for V<N> {
-    type Output = V<N>;
-    #[inline(always)]
-    fn neg(self) -> V<N> {
-        V(from_fn(|l| -self.0[l]))
-    }
-}
-
-type V3<const N: usize> = [V<N>; 3];
-
-#[inline(always)]
-fn dot<const N: usize>(a: V3<N>, b: V3<N>) -> V<N> {
-    a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
-}
-
-#[inline(always)]
-fn cross<const N: usize>(a: V3<N>, b: V3<N>) -> V3<N> {
-    [
-        a[1] * b[2] - a[2] * b[1],
-        a[2] * b[0] - a[0] * b[2],
-        a[0] * b[1] - a[1] * b[0],
-    ]
-}
-
-#[inline(always)]
-fn scale<const N: usize>(a: V3<N>, s: V<N>) -> V3<N> {
-    [a[0] * s, a[1] * s, a[2] * s]
-}
-
-#[inline(always)]
-fn lane3<const N: usize>(a: V3<N>, l: usize) -> [f64; 3] {
-    [a[0].0[l], a[1].0[l], a[2].0[l]]
-}
-
-/// Minimum image along one periodic axis of length `len` (`half` = 0.5 len): the same two
-/// tests as `Geom::min_image`.
-#[inline(always)]
-fn min_image<const N: usize>(d: V<N>, len: f64, half: f64) -> V<N> {
-    let above = d.gt(V::splat(half));
-    let below = d.lt(V::splat(-half));
-    above.select(d - V::splat(len), below.select(d + V::splat(len), d))
 }
 
 /// √(|ξ|²/|q|²), the factor that restores the spring's length after its projection q onto the
@@ -203,11 +88,11 @@ fn min_image<const N: usize>(d: V<N>, len: f64, half: f64) -> V<N> {
 /// in a loop bound by those two (`docs/dem.md`, "Performance"). Larger turns take the exact
 /// form; its square root is computed only when one of the `active` lanes needs it.
 #[inline(always)]
-fn spring_rescale<const N: usize>(xi_len2: V<N>, q2: V<N>, xn2: V<N>, active: M<N>) -> V<N> {
+fn spring_rescale<const N: usize, L: Lanes<N>>(xi_len2: L, q2: L, xn2: L, active: L::Mask) -> L {
     let eps = xn2 / q2;
-    let small = eps.lt(V::splat(1e-4));
+    let small = eps.lt(L::splat(1e-4));
     let series =
-        V::splat(1.0) + eps * (V::splat(0.5) + eps * (V::splat(-0.125) + eps * V::splat(0.0625)));
+        L::splat(1.0) + eps * (L::splat(0.5) + eps * (L::splat(-0.125) + eps * L::splat(0.0625)));
     if active.and(small.not()).any() {
         small.select(series, (xi_len2 / q2).sqrt())
     } else {
@@ -330,8 +215,8 @@ impl Domain {
     }
 }
 
-/// Chunks of four lanes, compiled for AVX2 when the CPU has it (the same operations either
-/// way, so the same bits).
+/// Chunks of four lanes: in AVX2 registers when the CPU has AVX2, else portable (the same
+/// operations either way, so the same bits).
 fn run<F: ContactFriction>(k: &Params, friction: &F, g: &Grains, s: &mut Sums) {
     #[cfg(target_arch = "x86_64")]
     if std::arch::is_x86_feature_detected!("avx2") {
@@ -340,38 +225,56 @@ fn run<F: ContactFriction>(k: &Params, friction: &F, g: &Grains, s: &mut Sums) {
         unsafe { run_avx2(k, friction, g, s) };
         return;
     }
-    run_chunks::<4, F>(k, friction, g, s);
+    run_chunks::<4, V<4>, F>(k, friction, g, s);
 }
 
+/// The only place `A4` lane vectors are made (see `lanes.rs`, module `avx2`).
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2")]
 fn run_avx2<F: ContactFriction>(k: &Params, friction: &F, g: &Grains, s: &mut Sums) {
-    run_chunks::<4, F>(k, friction, g, s);
+    run_chunks::<4, A4, F>(k, friction, g, s);
 }
 
-/// Chunks of `N` pairs, then the remaining pairs one at a time.
+/// Chunks of `N` pairs in lanes `L`, then the remaining pairs one at a time.
 #[inline(always)]
-fn run_chunks<const N: usize, F: ContactFriction>(
+fn run_chunks<const N: usize, L: Lanes<N>, F: ContactFriction>(
     k: &Params,
     friction: &F,
     g: &Grains,
     s: &mut Sums,
 ) {
     let np = g.pair_ab.len();
+    // One length for the three arrays the loop gathers from: each index is then checked
+    // once, not once per array.
+    let n = g.pos.len();
+    let g = &Grains {
+        vel: &g.vel[..n],
+        omg: &g.omg[..n],
+        ..*g
+    };
     let mut p = 0;
     while p + N <= np {
-        chunk::<N, F>(p, k, friction, g, s);
+        chunk::<N, L, F>(p, k, friction, g, s);
         p += N;
     }
     while p < np {
-        chunk::<1, F>(p, k, friction, g, s);
+        chunk::<1, V<1>, F>(p, k, friction, g, s);
         p += 1;
     }
 }
 
+/// Minimum image along one periodic axis of length `len` (`half` = 0.5 len): the same two
+/// tests as `Geom::min_image`.
+#[inline(always)]
+fn min_image<const N: usize, L: Lanes<N>>(d: L, len: f64, half: f64) -> L {
+    let above = d.gt(L::splat(half));
+    let below = d.lt(L::splat(-half));
+    above.select(d - L::splat(len), below.select(d + L::splat(len), d))
+}
+
 /// Pairs `p0 .. p0 + N`.
 #[inline(always)]
-fn chunk<const N: usize, F: ContactFriction>(
+fn chunk<const N: usize, L: Lanes<N>, F: ContactFriction>(
     p0: usize,
     k: &Params,
     friction: &F,
@@ -381,25 +284,18 @@ fn chunk<const N: usize, F: ContactFriction>(
     let ab: [[u32; 2]; N] = from_fn(|l| g.pair_ab[p0 + l]);
     let ia: [usize; N] = from_fn(|l| ab[l][0] as usize);
     let ib: [usize; N] = from_fn(|l| ab[l][1] as usize);
-    let gather3 = |src: &[[f64; 3]], idx: &[usize; N]| -> V3<N> {
-        let rows: [[f64; 3]; N] = from_fn(|l| src[idx[l]]);
-        [
-            V(from_fn(|l| rows[l][0])),
-            V(from_fn(|l| rows[l][1])),
-            V(from_fn(|l| rows[l][2])),
-        ]
-    };
-    let pa = gather3(g.pos, &ia);
-    let pb = gather3(g.pos, &ib);
+    let pa = L::gather3(g.pos, &ia);
+    let pb = L::gather3(g.pos, &ib);
     let d = [
         min_image(pa[0] - pb[0], k.lx, 0.5 * k.lx),
         min_image(pa[1] - pb[1], k.ly, 0.5 * k.ly),
         pa[2] - pb[2],
     ];
     let r2 = dot(d, d);
-    let [rs, r_star, m_star, ra, rb] = g.pair_geo.load::<N>(p0);
+    let [rs, r_star, m_star, ra, rb] = g.pair_geo.load::<N, L>(p0);
     let touch = r2.lt(rs * rs);
-    if !touch.any() {
+    let touch_bits = touch.bits();
+    if touch_bits == 0 {
         // A pair that did not touch at the last evaluation already has a zero spring (the
         // list is built with each pair's touch flag at the build's positions).
         for l in 0..N {
@@ -413,42 +309,43 @@ fn chunk<const N: usize, F: ContactFriction>(
     // Lanes that do not touch compute garbage (a negative overlap gives NaN) that is never
     // stored; the tests on lanes below are restricted to touching lanes.
     let r = r2.sqrt();
-    let inv_r = V::splat(1.0) / r;
+    let inv_r = L::splat(1.0) / r;
     let n = scale(d, inv_r);
     let delta = rs - r;
     let r_min = ra.lt(rb).select(ra, rb);
-    let limit = V::splat(k.max_overlap * 2.0) * r_min;
+    let limit = L::splat(k.max_overlap * 2.0) * r_min;
     if s.err.is_none() && touch.and(delta.gt(limit)).any() {
+        let (delta, limit, r_min) = (delta.to_array(), limit.to_array(), r_min.to_array());
         for l in 0..N {
-            if touch.0[l] != 0 && delta.0[l] > limit.0[l] && s.err.is_none() {
+            if touch_bits >> l & 1 != 0 && delta[l] > limit[l] && s.err.is_none() {
                 *s.err = Some(DemError::RunawayOverlap {
                     particle: g.id[ia[l]],
                     partner: g.id[ib[l]],
                     step: k.step,
-                    overlap_over_d: delta.0[l] / (2.0 * r_min.0[l]),
+                    overlap_over_d: delta[l] / (2.0 * r_min[l]),
                     limit: k.max_overlap,
                 });
             }
         }
     }
     let ac = (r_star * delta).sqrt();
-    let kn = V::splat(k.e4) * ac;
+    let kn = L::splat(k.e4) * ac;
     let f_ne = kn * delta;
-    let va = gather3(g.vel, &ia);
-    let vb = gather3(g.vel, &ib);
+    let va = L::gather3(g.vel, &ia);
+    let vb = L::gather3(g.vel, &ib);
     let vr = [va[0] - vb[0], va[1] - vb[1], va[2] - vb[2]];
     // v_n < 0 on approach (n points from b to a).
     let vn = dot(vr, n);
-    let eta = V::splat(k.c_damp) * (m_star * kn).sqrt();
+    let eta = L::splat(k.c_damp) * (m_star * kn).sqrt();
     // Damped normal force, never attractive (LAMMPS `limit_damping`).
     let f_damped = f_ne - eta * vn;
-    let zero = V::splat(0.0);
+    let zero = L::splat(0.0);
     let f_ntot = f_damped.gt(zero).select(f_damped, zero);
-    let half_delta = V::splat(0.5) * delta;
+    let half_delta = L::splat(0.5) * delta;
     let la = ra - half_delta;
     let lb = rb - half_delta;
-    let wa = gather3(g.omg, &ia);
-    let wb = gather3(g.omg, &ib);
+    let wa = L::gather3(g.omg, &ia);
+    let wb = L::gather3(g.omg, &ib);
     let wsum = [
         la * wa[0] + lb * wb[0],
         la * wa[1] + lb * wb[1],
@@ -462,7 +359,7 @@ fn chunk<const N: usize, F: ContactFriction>(
     ];
     // Mindlin spring: rotate the stored displacement into the tangent plane, keep its length,
     // then add the tangential displacement of this step.
-    let xi0 = s.pair_xi.load::<N>(p0);
+    let xi0 = s.pair_xi.load::<N, L>(p0);
     let xi_len2 = dot(xi0, xi0);
     let xn = dot(xi0, n);
     let q = [xi0[0] - xn * n[0], xi0[1] - xn * n[1], xi0[2] - xn * n[2]];
@@ -472,13 +369,13 @@ fn chunk<const N: usize, F: ContactFriction>(
     let mut xi = xi0;
     if turned.any() {
         let factor = spring_rescale(xi_len2, q2, xn * xn, turned);
-        let q = turned.select3(scale(q, factor), q);
-        xi = has_spring.select3(q, xi0);
+        let q = select3::<N, L>(turned, scale(q, factor), q);
+        xi = select3::<N, L>(has_spring, q, xi0);
     }
-    let dt = V::splat(k.dt);
+    let dt = L::splat(k.dt);
     xi = [xi[0] + vt[0] * dt, xi[1] + vt[1] * dt, xi[2] + vt[2] * dt];
-    let kt = V::splat(k.g8) * ac;
-    let eta_t = V::splat(k.xt) * eta;
+    let kt = L::splat(k.g8) * ac;
+    let eta_t = L::splat(k.xt) * eta;
     let mut ft = [
         -kt * xi[0] - eta_t * vt[0],
         -kt * xi[1] - eta_t * vt[1],
@@ -488,20 +385,20 @@ fn chunk<const N: usize, F: ContactFriction>(
     // μ_p is needed only when the spring force could exceed the smallest cap the law can give
     // (or to record it): below μ_p,min F_n the contact sticks whatever μ_p is, so the coated
     // law's power is skipped — the result is the same to the bit.
-    let cap_min = V::splat(k.mu_min) * f_ntot;
+    let cap_min = L::splat(k.mu_min) * f_ntot;
     let need_mu = if k.record {
         touch
     } else if k.mu_varies {
         touch.and(ft2.gt(cap_min * cap_min))
     } else {
-        M([0; N])
+        L::Mask::none()
     };
-    let mut mu = V::splat(k.mu_min);
+    let mut mu = L::splat(k.mu_min);
     let mut vt_mag = zero;
     if need_mu.any() {
         // All lanes at once (garbage in the lanes that do not need it, selected away).
         let speed = dot(vt, vt).sqrt();
-        let law = V(friction.mu_p_lanes(speed.0, f_ne.0));
+        let law = L::from_array(friction.mu_p_lanes(speed.to_array(), f_ne.to_array()));
         mu = need_mu.select(law, mu);
         vt_mag = need_mu.select(speed, vt_mag);
     }
@@ -511,56 +408,50 @@ fn chunk<const N: usize, F: ContactFriction>(
         // Coulomb cap (ft2 > cap² ≥ 0 in these lanes); the spring is reset to the capped
         // force where k_t > 0.
         let capped = scale(ft, cap / ft2.sqrt());
-        let ik = -(V::splat(1.0) / kt);
+        let ik = -(L::splat(1.0) / kt);
         let reset = [
             (capped[0] + eta_t * vt[0]) * ik,
             (capped[1] + eta_t * vt[1]) * ik,
             (capped[2] + eta_t * vt[2]) * ik,
         ];
-        ft = slides.select3(capped, ft);
-        xi = slides.and(kt.gt(zero)).select3(reset, xi);
+        ft = select3::<N, L>(slides, capped, ft);
+        xi = select3::<N, L>(slides.and(kt.gt(zero)), reset, xi);
     }
-    let fn_all = f_ntot - V::splat(k.f_c);
+    let fn_all = f_ntot - L::splat(k.f_c);
     let f = [
         fn_all * n[0] + ft[0],
         fn_all * n[1] + ft[1],
         fn_all * n[2] + ft[2],
     ];
     let nxf = cross(n, ft);
-    let ta_v = scale(nxf, la);
-    let tb_v = scale(nxf, lb);
+    // Sums updated by adding negated terms: x − y is x + (−y) exactly in IEEE arithmetic.
+    let ta = scale(nxf, la);
+    let tb = scale(nxf, lb);
+    let rows_a = L::rows6([f[0], f[1], f[2], -ta[0], -ta[1], -ta[2]]);
+    let rows_b = L::rows6([-f[0], -f[1], -f[2], -tb[0], -tb[1], -tb[2]]);
     // The springs of the chunk's four pairs in one go: zero where a pair does not touch.
-    s.pair_xi.store::<N>(p0, touch.select3(xi, [zero; 3]));
+    s.pair_xi
+        .store::<N, L>(p0, select3::<N, L>(touch, xi, [zero; 3]));
     for l in 0..N {
         let p = p0 + l;
-        if touch.0[l] == 0 {
+        if touch_bits >> l & 1 == 0 {
             s.pair_touch[p] = false;
             continue;
         }
         s.pair_touch[p] = true;
-        // Sums updated by adding negated terms: x − y is x + (−y) exactly in IEEE arithmetic.
-        let f = lane3(f, l);
         let [ta, tb] = g.pair_tgt[p];
         if ta != NONE {
-            let tq = lane3(ta_v, l);
-            accumulate(
-                &mut s.ft[ta as usize],
-                [f[0], f[1], f[2], -tq[0], -tq[1], -tq[2]],
-            );
+            accumulate(&mut s.ft[ta as usize], rows_a[l]);
         }
         if tb != NONE {
-            let tq = lane3(tb_v, l);
-            accumulate(
-                &mut s.ft[tb as usize],
-                [-f[0], -f[1], -f[2], -tq[0], -tq[1], -tq[2]],
-            );
+            accumulate(&mut s.ft[tb as usize], rows_b[l]);
         }
         if k.record {
             s.pair_aux[p] = PairAux {
-                mu_p: mu.0[l],
-                sliding_speed: vt_mag.0[l],
-                normal_force: f_ne.0[l],
-                overlap: delta.0[l],
+                mu_p: mu.to_array()[l],
+                sliding_speed: vt_mag.to_array()[l],
+                normal_force: f_ne.to_array()[l],
+                overlap: delta.to_array()[l],
             };
         }
     }
@@ -568,6 +459,7 @@ fn chunk<const N: usize, F: ContactFriction>(
 
 #[cfg(test)]
 mod tests {
+    use super::super::lanes::M;
     use super::*;
     use crate::contact::{CoatedFriction, ConstantFriction, Material};
     use crate::rng::SplitMix64;
@@ -579,7 +471,7 @@ mod tests {
         let xi = [3.0e-6, -1.0e-6, 2.0e-7];
         let xi_len2: f64 = xi.iter().map(|x| x * x).sum();
         let factor =
-            |q2: f64, xn2: f64| spring_rescale(V([xi_len2]), V([q2]), V([xn2]), M([-1])).0[0];
+            |q2: f64, xn2: f64| spring_rescale::<1, V<1>>(V([xi_len2]), V([q2]), V([xn2]), M([-1])).0[0];
         let mut worst: f64 = 0.0;
         for k in 0..=60 {
             let angle = 1e-7 * 10f64.powf(f64::from(k) / 10.0);
@@ -768,8 +660,8 @@ mod tests {
     fn check_chunking<F: ContactFriction>(friction: &F, record: bool) {
         for seed in 1..=4 {
             let f = fixture(seed, record);
-            let one = forces(&f, friction, run_chunks::<1, F>);
-            let four = forces(&f, friction, run_chunks::<4, F>);
+            let one = forces(&f, friction, run_chunks::<1, V<1>, F>);
+            let four = forces(&f, friction, run_chunks::<4, V<4>, F>);
             let dispatched = forces(&f, friction, run::<F>);
             let np = f.pair_ab.len();
             let touching = one.1.iter().filter(|&&t| t).count();
