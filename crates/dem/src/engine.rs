@@ -2129,11 +2129,7 @@ impl Domain {
                     let run = self.cell_start[column + z_lo] as usize
                         ..self.cell_start[column + z_hi + 1] as usize;
                     for k in run {
-                        if owned_i {
-                            if self.cell_rank[k] <= u64::from(idi) {
-                                continue;
-                            }
-                        } else {
+                        if !owned_i {
                             // A foreign searcher takes this slab's wall grains only.
                             let j = self.cell_items[k] as usize;
                             let foreign_j =
@@ -2147,7 +2143,11 @@ impl Domain {
                         let rs = ri + q[3];
                         let rc = rs + geom.skin;
                         let r2 = dot(d, d);
-                        if r2 >= rc * rc {
+                        // Both tests on every candidate, joined without a branch: the rank
+                        // test alone is a coin flip for an owned searcher (half its mobile
+                        // neighbours have the lower id), the joint one is rarely true.
+                        let takes = !owned_i | (self.cell_rank[k] > u64::from(idi));
+                        if !(takes & (r2 < rc * rc)) {
                             continue;
                         }
                         let j = self.cell_items[k] as usize;
