@@ -28,7 +28,9 @@ fn main() {
         ramp_strain: 0.0,
         threads,
         ..ShearConfig::default()
-    };
+    }
+    // The LAMMPS input's time step (`sweep bench dem` takes it too).
+    .with_time_step(2e-6);
     let t0 = Instant::now();
     let packing = match compact(&cfg) {
         Ok(p) => p,

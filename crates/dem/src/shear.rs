@@ -121,6 +121,18 @@ impl Default for ShearConfig {
     }
 }
 
+impl ShearConfig {
+    /// The same cell with the time step set to `dt_s` (s), expressed as the fraction of the
+    /// smallest grain's Rayleigh time that `dt_over_rayleigh` holds (and is validated as).
+    /// The benchmark uses it to take the peer's time step (2 µs, `scripts/lammps/in.shear_bench`),
+    /// so that both codes take the same number of steps per unit strain.
+    pub fn with_time_step(mut self, dt_s: f64) -> Self {
+        let r_min = 0.5 * self.diameter_m * (1.0 - self.polydispersity);
+        self.dt_over_rayleigh = dt_s / self.material.rayleigh_time(r_min, self.density);
+        self
+    }
+}
+
 /// Constant μ_p used while compacting (the packing must not depend on the point's friction;
 /// 0.3 lies between the two branches studied, μ_p = 0.05 and 0.5).
 pub const COMPACTION_MU_P: f64 = 0.3;

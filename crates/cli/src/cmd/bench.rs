@@ -36,6 +36,9 @@ pub struct DemBenchArgs {
     pub seed: u64,
 }
 
+/// The time step of the peer's input (s), `scripts/lammps/in.shear_bench`.
+const PEER_TIME_STEP_S: f64 = 2e-6;
+
 pub fn run(args: BenchArgs) -> anyhow::Result<ExitCode> {
     match args.target {
         BenchTarget::Dem(a) => run_dem(a),
@@ -62,7 +65,9 @@ fn run_dem(a: DemBenchArgs) -> anyhow::Result<ExitCode> {
         seed: a.seed,
         threads: a.threads,
         ..ShearConfig::default()
-    };
+    }
+    // The LAMMPS input's time step: the same number of steps per unit strain in both codes.
+    .with_time_step(PEER_TIME_STEP_S);
     let t0 = Instant::now();
     let packing = compact(&cfg).context("compacting the benchmark cell")?;
     let t_compact = t0.elapsed().as_secs_f64();
