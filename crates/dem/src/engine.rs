@@ -1562,6 +1562,24 @@ impl Domain {
     /// displacement since the last rebuild relative to the reference shear flow, whose
     /// displacement is `ref_strain` (z − `z0`) x̂ (zero by default).
     fn drift(&mut self, dt: f64, rigid_v: [f64; 3], ref_strain: f64, z0: f64) -> f64 {
+        #[cfg(target_arch = "x86_64")]
+        if std::arch::is_x86_feature_detected!("avx2") {
+            // SAFETY: the CPU has AVX2 (checked on the line above).
+            return unsafe { self.drift_avx2(dt, rigid_v, ref_strain, z0) };
+        }
+        self.drift_body(dt, rigid_v, ref_strain, z0)
+    }
+
+    /// `drift` compiled for AVX2 (three-operand instructions, wider registers): the same
+    /// operations, so the same bits.
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2")]
+    fn drift_avx2(&mut self, dt: f64, rigid_v: [f64; 3], ref_strain: f64, z0: f64) -> f64 {
+        self.drift_body(dt, rigid_v, ref_strain, z0)
+    }
+
+    #[inline(always)]
+    fn drift_body(&mut self, dt: f64, rigid_v: [f64; 3], ref_strain: f64, z0: f64) -> f64 {
         // The owned arrays as slices of one length, taken once: indexing them needs no bounds
         // check, and their buffers are not re-read from `self` after every store.
         let n = self.n_owned;
@@ -2222,6 +2240,41 @@ impl Domain {
     /// Adds the body forces to the owned grains' contact sums, then the second half kick.
     #[allow(clippy::too_many_arguments)]
     fn finish(
+        &mut self,
+        g: [f64; 3],
+        drag: f64,
+        dt: f64,
+        kick: bool,
+        step: u64,
+        rigid_v: [f64; 3],
+    ) -> [WallSum; 2] {
+        #[cfg(target_arch = "x86_64")]
+        if std::arch::is_x86_feature_detected!("avx2") {
+            // SAFETY: the CPU has AVX2 (checked on the line above).
+            return unsafe { self.finish_avx2(g, drag, dt, kick, step, rigid_v) };
+        }
+        self.finish_body(g, drag, dt, kick, step, rigid_v)
+    }
+
+    /// `finish` compiled for AVX2, as `drift_avx2`.
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2")]
+    #[allow(clippy::too_many_arguments)]
+    fn finish_avx2(
+        &mut self,
+        g: [f64; 3],
+        drag: f64,
+        dt: f64,
+        kick: bool,
+        step: u64,
+        rigid_v: [f64; 3],
+    ) -> [WallSum; 2] {
+        self.finish_body(g, drag, dt, kick, step, rigid_v)
+    }
+
+    #[inline(always)]
+    #[allow(clippy::too_many_arguments)]
+    fn finish_body(
         &mut self,
         g: [f64; 3],
         drag: f64,
