@@ -1923,25 +1923,21 @@ impl Domain {
         // loops (`drift`, `finish`) branch on the kind, and cell order alone alternates
         // frozen, mobile and rigid runs in every column of cells (two mispredicted branches
         // per column and loop). Nothing computed depends on this order (see the module docs).
-        let mut keys: Vec<((bool, u32), u32)> = (0..n)
+        // Keys (wall or not and cell, id, current index): the ids are unique, so the index
+        // never decides the order; it is carried along to give the permutation directly
+        // (looking each id up again took 40% of this function).
+        let mut keys: Vec<(u64, u32, u32)> = (0..n)
             .map(|i| {
                 let (ix, iy, iz) = self.cell_coords(i, geom, &g);
                 let cell = ((ix * ny + iy) * nz + iz) as u32;
-                ((self.kind[i] != Kind::Mobile, cell), self.id[i])
+                let wall = u64::from(self.kind[i] != Kind::Mobile);
+                ((wall << 32) | u64::from(cell), self.id[i], i as u32)
             })
             .collect();
         keys.sort_unstable();
-        self.perm.clear();
-        // Map id -> current index via a small sort of (id, index).
-        let mut by_id: Vec<(u32, u32)> = (0..n).map(|i| (self.id[i], i as u32)).collect();
-        by_id.sort_unstable();
-        for &(_, id) in &keys {
-            let k = by_id
-                .binary_search_by_key(&id, |e| e.0)
-                .expect("id present");
-            self.perm.push(by_id[k].1);
-        }
-        let perm = std::mem::take(&mut self.perm);
+        let mut perm = std::mem::take(&mut self.perm);
+        perm.clear();
+        perm.extend(keys.iter().map(|k| k.2));
         permute(&mut self.id, &perm);
         permute(&mut self.kind, &perm);
         permute(&mut self.rad, &perm);
