@@ -239,6 +239,7 @@ struct Domain {
     hist: Vec<HistoryEntry>,
     // where each owner id's run of `hist` starts (index id), and one past the last owner
     hist_start: Vec<u32>,
+    hist_sorted: Vec<HistoryEntry>,
     cell_start: Vec<u32>,
     cell_items: Vec<u32>,
     cell_of: Vec<u32>,
@@ -1803,7 +1804,43 @@ impl Domain {
                 });
             }
         }
-        self.hist.sort_unstable_by_key(|h| (h.owner, h.partner));
+        // In (owner, partner) order: a stable counting sort by owner (the entries of an owner
+        // are a handful, a general sort of the ~2 per touching pair was 90% of this function),
+        // then each owner's run by partner. Of two entries for one (owner, partner) — a pair
+        // listed twice, through a periodic image — the first in list order is kept.
+        let n_ids = self.hist.iter().map(|h| h.owner as usize + 1).max().unwrap_or(0);
+        let start = &mut self.hist_start;
+        start.clear();
+        start.resize(n_ids + 1, 0);
+        for h in &self.hist {
+            start[h.owner as usize + 1] += 1;
+        }
+        for k in 0..n_ids {
+            start[k + 1] += start[k];
+        }
+        let sorted = &mut self.hist_sorted;
+        sorted.clear();
+        sorted.resize(self.hist.len(), HistoryEntry::default());
+        for h in &self.hist {
+            let k = &mut start[h.owner as usize];
+            sorted[*k as usize] = *h;
+            *k += 1;
+        }
+        // `start[k]` is now where owner k's run ends.
+        let mut lo = 0;
+        for &hi in start[..n_ids].iter() {
+            let run = &mut sorted[lo..hi as usize];
+            // Insertion sort: stable, and runs are short.
+            for i in 1..run.len() {
+                let mut j = i;
+                while j > 0 && run[j - 1].partner > run[j].partner {
+                    run.swap(j - 1, j);
+                    j -= 1;
+                }
+            }
+            lo = hi as usize;
+        }
+        std::mem::swap(&mut self.hist, sorted);
         self.hist.dedup_by_key(|h| (h.owner, h.partner));
     }
 

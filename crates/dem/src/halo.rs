@@ -54,7 +54,7 @@ pub struct GhostRecord {
 /// One entry of a grain's tangential history: the spring ξ (m) of its contact with `partner`,
 /// stored in the canonical orientation of the pair (from the lower id to the higher id), so the
 /// two mirrored entries of a contact are equal.
-#[derive(Clone, Copy, Debug, PartialEq)]
+#[derive(Clone, Copy, Debug, PartialEq, Default)]
 pub struct HistoryEntry {
     /// Id of the grain that holds the entry.
     pub owner: u32,
