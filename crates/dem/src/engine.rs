@@ -1808,7 +1808,12 @@ impl Domain {
         // are a handful, a general sort of the ~2 per touching pair was 90% of this function),
         // then each owner's run by partner. Of two entries for one (owner, partner) — a pair
         // listed twice, through a periodic image — the first in list order is kept.
-        let n_ids = self.hist.iter().map(|h| h.owner as usize + 1).max().unwrap_or(0);
+        let n_ids = self
+            .hist
+            .iter()
+            .map(|h| h.owner as usize + 1)
+            .max()
+            .unwrap_or(0);
         let start = &mut self.hist_start;
         start.clear();
         start.resize(n_ids + 1, 0);
@@ -2085,6 +2090,70 @@ impl Domain {
     /// pairs omitted), restores springs from the history, and sorts the list by (apart now,
     /// lower id, higher id).
     fn build_pairs(&mut self, geom: &Geom) {
+        #[cfg(target_arch = "x86_64")]
+        if std::arch::is_x86_feature_detected!("avx2") {
+            // SAFETY: the CPU has AVX2 (checked on the line above).
+            unsafe { self.build_pairs_avx2(geom) };
+            return;
+        }
+        self.build_pairs_with::<lanes::V<4>>(geom);
+    }
+
+    /// `build_pairs` with the candidate test in AVX2 registers (`lanes::A4`, whose only other
+    /// maker is the force loop's `run_avx2`).
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2")]
+    fn build_pairs_avx2(&mut self, geom: &Geom) {
+        self.build_pairs_with::<lanes::A4>(geom);
+    }
+
+    /// Which of the four candidates `k0 .. k0 + 4` (cell order) an owned searcher at `pi`
+    /// with radius `ri` and id `idi` takes, as bits: the scalar search's two tests (rank above
+    /// `idi`, centre distance below Rᵢ + Rⱼ + skin) with the same operations, four at a time.
+    #[inline(always)]
+    fn near4<L: lanes::Lanes<4>>(
+        &self,
+        k0: usize,
+        pi: [f64; 3],
+        ri: f64,
+        idi: u32,
+        geom: &Geom,
+    ) -> u32 {
+        use lanes::Mask;
+        let rows: [[f64; 4]; 4] = std::array::from_fn(|l| self.cell_pos[k0 + l]);
+        let [qx, qy, qz, qr] = L::transpose4(rows);
+        let d = [
+            lanes::min_image(L::splat(pi[0]) - qx, geom.lx, 0.5 * geom.lx),
+            lanes::min_image(L::splat(pi[1]) - qy, geom.ly, 0.5 * geom.ly),
+            L::splat(pi[2]) - qz,
+        ];
+        let rc = L::splat(ri) + qr + L::splat(geom.skin);
+        let near = lanes::dot(d, d).lt(rc * rc).bits();
+        let rank = (0..4).fold(0, |b, l| {
+            b | (u32::from(self.cell_rank[k0 + l] > u64::from(idi)) << l)
+        });
+        near & rank
+    }
+
+    /// Whether a foreign mobile ghost at `pi` with radius `ri` takes candidate `k`: this slab's
+    /// wall grains only, within Rᵢ + Rⱼ + skin.
+    fn foreign_takes(&self, k: usize, pi: [f64; 3], ri: f64, geom: &Geom) -> bool {
+        let Some(&j) = self.cell_items.get(k) else {
+            return false;
+        };
+        let j = j as usize;
+        let foreign_j = j >= self.n_owned && self.image_of[j - self.n_owned] == NONE;
+        if foreign_j || self.kind[j] == Kind::Mobile {
+            return false;
+        }
+        let q = self.cell_pos[k];
+        let d = geom.min_image([pi[0] - q[0], pi[1] - q[1], pi[2] - q[2]]);
+        let rc = ri + q[3] + geom.skin;
+        dot(d, d) < rc * rc
+    }
+
+    #[inline(always)]
+    fn build_pairs_with<L: lanes::Lanes<4>>(&mut self, geom: &Geom) {
         let nl = self.id.len();
         let g = self.grid(geom);
         let (nx, ny, nz, ..) = g;
@@ -2129,6 +2198,12 @@ impl Domain {
                 u64::from(self.id[j])
             };
             self.cell_rank.push(rank);
+        }
+        // Three rows past the end, so that the search can read candidates four at a time:
+        // at infinity, and with rank 0, they are never taken.
+        for _ in 0..3 {
+            self.cell_pos.push([f64::INFINITY; 4]);
+            self.cell_rank.push(0);
         }
         // Run starts of the history by owner id (it is sorted by owner): one linear pass.
         let n_ids = self.hist.last().map_or(0, |h| h.owner as usize + 1);
@@ -2179,53 +2254,71 @@ impl Domain {
                     let column = (jx as usize * ny + jy) * nz;
                     let run = self.cell_start[column + z_lo] as usize
                         ..self.cell_start[column + z_hi + 1] as usize;
-                    for k in run {
-                        if !owned_i {
-                            // A foreign searcher takes this slab's wall grains only.
-                            let j = self.cell_items[k] as usize;
-                            let foreign_j =
-                                j >= self.n_owned && self.image_of[j - self.n_owned] == NONE;
-                            if foreign_j || self.kind[j] == Kind::Mobile {
-                                continue;
-                            }
-                        }
-                        let q = self.cell_pos[k];
-                        let d = geom.min_image([pi[0] - q[0], pi[1] - q[1], pi[2] - q[2]]);
-                        let rs = ri + q[3];
-                        let rc = rs + geom.skin;
-                        let r2 = dot(d, d);
-                        // Both tests on every candidate, joined without a branch: the rank
-                        // test alone is a coin flip for an owned searcher (half its mobile
-                        // neighbours have the lower id), the joint one is rarely true.
-                        let takes = !owned_i | (self.cell_rank[k] > u64::from(idi));
-                        if !(takes & (r2 < rc * rc)) {
-                            continue;
-                        }
-                        let j = self.cell_items[k] as usize;
-                        let idj = self.id[j];
-                        let apart = r2 >= rs * rs;
-                        let (a, b) = if idi < idj { (i, j) } else { (j, i) };
-                        // Restore the spring from the history of the owned endpoint. A
-                        // pair apart now gets none: the force loop zeroes the spring of a
-                        // pair that does not touch before anything reads it.
-                        let xi = if apart {
-                            None
-                        } else if owned_i {
-                            self.hist[own_hist.clone()]
-                                .iter()
-                                .find(|h| h.partner == idj)
-                                .map(|h| h.xi)
+                    let mut k0 = run.start;
+                    while k0 < run.end {
+                        // The candidates k0 .. k0 + 4 this searcher takes, as bits.
+                        let valid = if run.end - k0 >= 4 {
+                            0b1111
                         } else {
-                            self.hist
-                                .binary_search_by_key(&(idj, idi), |h| (h.owner, h.partner))
-                                .ok()
-                                .map(|k| self.hist[k].xi)
+                            (1u32 << (run.end - k0)) - 1
+                        };
+                        let takes = if owned_i {
+                            self.near4::<L>(k0, pi, ri, idi, geom)
+                        } else {
+                            (0..4)
+                                .filter(|&l| self.foreign_takes(k0 + l, pi, ri, geom))
+                                .fold(0, |b, l| b | (1 << l))
+                        } & valid;
+                        debug_assert!(
+                            !owned_i
+                                || (0..4).filter(|&l| valid >> l & 1 != 0).all(|l| {
+                                    let k = k0 + l;
+                                    let q = self.cell_pos[k];
+                                    let d =
+                                        geom.min_image([pi[0] - q[0], pi[1] - q[1], pi[2] - q[2]]);
+                                    let rc = ri + q[3] + geom.skin;
+                                    let scalar =
+                                        self.cell_rank[k] > u64::from(idi) && dot(d, d) < rc * rc;
+                                    scalar == (takes >> l & 1 != 0)
+                                }),
+                            "the four-lane candidate test differs from the scalar one"
+                        );
+                        let first = k0;
+                        k0 += 4;
+                        let mut bits = takes;
+                        while bits != 0 {
+                            let k = first + bits.trailing_zeros() as usize;
+                            bits &= bits - 1;
+                            let q = self.cell_pos[k];
+                            let d = geom.min_image([pi[0] - q[0], pi[1] - q[1], pi[2] - q[2]]);
+                            let rs = ri + q[3];
+                            let r2 = dot(d, d);
+                            let j = self.cell_items[k] as usize;
+                            let idj = self.id[j];
+                            let apart = r2 >= rs * rs;
+                            let (a, b) = if idi < idj { (i, j) } else { (j, i) };
+                            // Restore the spring from the history of the owned endpoint. A
+                            // pair apart now gets none: the force loop zeroes the spring of a
+                            // pair that does not touch before anything reads it.
+                            let xi = if apart {
+                                None
+                            } else if owned_i {
+                                self.hist[own_hist.clone()]
+                                    .iter()
+                                    .find(|h| h.partner == idj)
+                                    .map(|h| h.xi)
+                            } else {
+                                self.hist
+                                    .binary_search_by_key(&(idj, idi), |h| (h.owner, h.partner))
+                                    .ok()
+                                    .map(|k| self.hist[k].xi)
+                            }
+                            .unwrap_or([0.0; 3]);
+                            let key = (u64::from(self.id[a]) << 32) | u64::from(self.id[b]);
+                            self.pair_keys[usize::from(apart)]
+                                .push((key, self.pair_found.len() as u32));
+                            self.pair_found.push(([a as u32, b as u32], xi));
                         }
-                        .unwrap_or([0.0; 3]);
-                        let key = (u64::from(self.id[a]) << 32) | u64::from(self.id[b]);
-                        self.pair_keys[usize::from(apart)]
-                            .push((key, self.pair_found.len() as u32));
-                        self.pair_found.push(([a as u32, b as u32], xi));
                     }
                 }
             }

@@ -20,7 +20,7 @@ use std::array::from_fn;
 
 #[cfg(target_arch = "x86_64")]
 use super::lanes::A4;
-use super::lanes::{cross, dot, scale, select3, Lanes, Mask, V};
+use super::lanes::{cross, dot, min_image, scale, select3, Lanes, Mask, V};
 use super::{Domain, ForceTorque, Geom, PairAux, NONE};
 use crate::contact::{ContactFriction, ContactLaw};
 use crate::error::DemError;
@@ -263,15 +263,6 @@ fn run_chunks<const N: usize, L: Lanes<N>, F: ContactFriction>(
     }
 }
 
-/// Minimum image along one periodic axis of length `len` (`half` = 0.5 len): the same two
-/// tests as `Geom::min_image`.
-#[inline(always)]
-fn min_image<const N: usize, L: Lanes<N>>(d: L, len: f64, half: f64) -> L {
-    let above = d.gt(L::splat(half));
-    let below = d.lt(L::splat(-half));
-    above.select(d - L::splat(len), below.select(d + L::splat(len), d))
-}
-
 /// Pairs `p0 .. p0 + N`.
 #[inline(always)]
 fn chunk<const N: usize, L: Lanes<N>, F: ContactFriction>(
@@ -470,8 +461,9 @@ mod tests {
     fn spring_rescale_matches_the_exact_factor() {
         let xi = [3.0e-6, -1.0e-6, 2.0e-7];
         let xi_len2: f64 = xi.iter().map(|x| x * x).sum();
-        let factor =
-            |q2: f64, xn2: f64| spring_rescale::<1, V<1>>(V([xi_len2]), V([q2]), V([xn2]), M([-1])).0[0];
+        let factor = |q2: f64, xn2: f64| {
+            spring_rescale::<1, V<1>>(V([xi_len2]), V([q2]), V([xn2]), M([-1])).0[0]
+        };
         let mut worst: f64 = 0.0;
         for k in 0..=60 {
             let angle = 1e-7 * 10f64.powf(f64::from(k) / 10.0);

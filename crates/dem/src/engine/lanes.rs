@@ -41,6 +41,11 @@ pub(super) trait Lanes<const N: usize>:
         let rows: [[f64; 3]; N] = from_fn(|l| src[idx[l]]);
         from_fn(|c| Self::from_array(from_fn(|l| rows[l][c])))
     }
+    /// `N` rows of four numbers as four lane vectors, lane `l` holding row `l`.
+    #[inline(always)]
+    fn transpose4(rows: [[f64; 4]; N]) -> [Self; 4] {
+        from_fn(|c| Self::from_array(from_fn(|l| rows[l][c])))
+    }
     /// Six lane vectors as `N` rows of six numbers, row `l` holding lane `l`: a pair's six
     /// force and torque terms, to be added into a grain's sums.
     #[inline(always)]
@@ -67,7 +72,11 @@ pub(super) type V3<L> = [L; 3];
 
 #[inline(always)]
 pub(super) fn select3<const N: usize, L: Lanes<N>>(m: L::Mask, a: V3<L>, b: V3<L>) -> V3<L> {
-    [m.select(a[0], b[0]), m.select(a[1], b[1]), m.select(a[2], b[2])]
+    [
+        m.select(a[0], b[0]),
+        m.select(a[1], b[1]),
+        m.select(a[2], b[2]),
+    ]
 }
 
 #[inline(always)]
@@ -87,6 +96,15 @@ pub(super) fn cross<const N: usize, L: Lanes<N>>(a: V3<L>, b: V3<L>) -> V3<L> {
 #[inline(always)]
 pub(super) fn scale<const N: usize, L: Lanes<N>>(a: V3<L>, s: L) -> V3<L> {
     [a[0] * s, a[1] * s, a[2] * s]
+}
+
+/// Minimum image along one periodic axis of length `len` (`half` = 0.5 len): the same two
+/// tests, and the same results, as `Geom::min_image`.
+#[inline(always)]
+pub(super) fn min_image<const N: usize, L: Lanes<N>>(d: L, len: f64, half: f64) -> L {
+    let above = d.gt(L::splat(half));
+    let below = d.lt(L::splat(-half));
+    above.select(d - L::splat(len), below.select(d + L::splat(len), d))
 }
 
 /// Portable lanes.
@@ -288,6 +306,24 @@ mod avx2 {
         #[inline(always)]
         fn rows6(c: [Self; 6]) -> [[f64; 6]; 4] {
             rows6(c)
+        }
+        /// One 32-byte load per row, then the 4×4 transpose by unpacks and 128-bit permutes.
+        #[inline(always)]
+        fn transpose4(rows: [[f64; 4]; 4]) -> [Self; 4] {
+            // SAFETY: see the module docs; each row holds four doubles.
+            unsafe {
+                let r: [__m256d; 4] = std::array::from_fn(|l| _mm256_loadu_pd(rows[l].as_ptr()));
+                let t0 = _mm256_unpacklo_pd(r[0], r[1]);
+                let t1 = _mm256_unpackhi_pd(r[0], r[1]);
+                let t2 = _mm256_unpacklo_pd(r[2], r[3]);
+                let t3 = _mm256_unpackhi_pd(r[2], r[3]);
+                [
+                    A4(_mm256_permute2f128_pd::<0x20>(t0, t2)),
+                    A4(_mm256_permute2f128_pd::<0x20>(t1, t3)),
+                    A4(_mm256_permute2f128_pd::<0x31>(t0, t2)),
+                    A4(_mm256_permute2f128_pd::<0x31>(t1, t3)),
+                ]
+            }
         }
     }
 
