@@ -2551,6 +2551,44 @@ mod tests {
         }
     }
 
+    /// The neighbour search gives the same pair list with its candidates tested four at a
+    /// time in portable lanes as in AVX2 registers (the debug assertion in `build_pairs_with`
+    /// checks each against the scalar test on the path this CPU takes).
+    #[test]
+    fn pair_search_is_the_same_with_portable_and_avx2_lanes() {
+        let mut rng = SplitMix64::new(5);
+        let mut d = Domain::default();
+        let l = 6e-3;
+        for id in 0..150u32 {
+            let kind = if id % 5 == 0 {
+                Kind::Frozen
+            } else {
+                Kind::Mobile
+            };
+            let pos = [rng.range(0.0, l), rng.range(0.0, l), rng.range(0.0, 3e-3)];
+            let r = rng.range(4.5e-4, 5.5e-4);
+            d.push_owned(id, kind, r, 1.0, 1.0, pos, [0.0; 3], [0.0; 3]);
+        }
+        (d.x0, d.x1) = (0.0, l);
+        let geom = Geom {
+            lx: l,
+            ly: l,
+            halo: 1.2e-3,
+            skin: 1e-4,
+            n_dom: 1,
+        };
+        d.build_pairs_with::<lanes::V<4>>(&geom);
+        let portable = (d.pair_ab.clone(), d.pair_touch.clone());
+        let touching = portable.1.iter().filter(|&&t| t).count();
+        assert!(portable.0.len() > 100 && touching > 10 && touching < portable.0.len());
+        #[cfg(target_arch = "x86_64")]
+        if std::arch::is_x86_feature_detected!("avx2") {
+            // SAFETY: the CPU has AVX2 (checked on the line above).
+            unsafe { d.build_pairs_avx2(&geom) };
+            assert_eq!((d.pair_ab.clone(), d.pair_touch.clone()), portable);
+        }
+    }
+
     impl Domain {
         /// The owned state a drift reads and writes.
         fn clone_state(&self) -> Domain {
