@@ -1961,19 +1961,20 @@ impl Domain {
         let n = self.n_owned;
         let g = self.grid(geom);
         let (_, ny, nz, ..) = g;
-        // Mobile grains first, then the wall grains, each group in cell order: the per-grain
-        // loops (`drift`, `finish`) branch on the kind, and cell order alone alternates
-        // frozen, mobile and rigid runs in every column of cells (two mispredicted branches
-        // per column and loop). Nothing computed depends on this order (see the module docs).
-        // Keys (wall or not and cell, id, current index): the ids are unique, so the index
-        // never decides the order; it is carried along to give the permutation directly
+        // Mobile grains first, then the frozen, then the rigid ones, each group in cell order:
+        // the per-grain loops (`drift`, `finish`) branch on the kind, and cell order alone
+        // alternates frozen, mobile and rigid runs in every column of cells (two mispredicted
+        // branches per column and loop; with the walls as one group, the bottom and top
+        // walls still alternated per column). Nothing computed depends on this order (see the
+        // module docs). Keys (kind and cell, id, current index): the ids are unique, so the
+        // index never decides the order; it is carried along to give the permutation directly
         // (looking each id up again took 40% of this function).
         let mut keys: Vec<(u64, u32, u32)> = (0..n)
             .map(|i| {
                 let (ix, iy, iz) = self.cell_coords(i, geom, &g);
                 let cell = ((ix * ny + iy) * nz + iz) as u32;
-                let wall = u64::from(self.kind[i] != Kind::Mobile);
-                ((wall << 32) | u64::from(cell), self.id[i], i as u32)
+                let kind = u64::from(self.kind[i].to_u8());
+                ((kind << 32) | u64::from(cell), self.id[i], i as u32)
             })
             .collect();
         keys.sort_unstable();
