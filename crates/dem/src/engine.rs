@@ -235,6 +235,11 @@ struct Domain {
     // per-pair constants: Rᵢ + Rⱼ, R* = RᵢRⱼ/(Rᵢ+Rⱼ), m* = 1/(1/mᵢ + 1/mⱼ), Rᵢ, Rⱼ (the
     // radii here save the force loop two scattered loads per pair)
     pair_geo: PairLanes<5>,
+    // per chunk of four pairs (pairs 4c .. 4c + 3): the smallest gap |r| − (Rᵢ + Rⱼ) (m) of
+    // its pairs at the rebuild, −∞ if one of them touched then (see `build_pairs_with`)
+    chunk_gap: Vec<f64>,
+    // chunks the force loop passed over so far (a measure, and the test's evidence)
+    chunks_passed_over: u64,
     // rebuild scratch
     hist: Vec<HistoryEntry>,
     // where each owner id's run of `hist` starts (index id), and one past the last owner
@@ -250,6 +255,10 @@ struct Domain {
     // id) with the candidate's index, one list for the pairs touching now and one for the others
     pair_found: Vec<([u32; 2], [f64; 3])>,
     pair_keys: [Vec<(u64, u32)>; 2],
+    // the gap at the rebuild of each candidate (index as `pair_found`; −∞ if touching), and
+    // the apart keys regrouped by gap
+    found_gap: Vec<f64>,
+    apart_by_gap: Vec<(u64, u32)>,
     err: Option<DemError>,
 }
 
@@ -332,6 +341,12 @@ struct StepState {
     ref_z0: f64,
     /// ∫ γ̇ dt since the last rebuild.
     ref_strain: f64,
+    /// The most two grains of a listed pair can have approached each other since the last
+    /// rebuild (m), a running maximum of `approach_bound` (see `forces`).
+    approach_bound: f64,
+    /// Whether the force loop passes over the chunks known to be apart (always, except in
+    /// the test that checks it changes no bit).
+    pass_over_apart: bool,
     /// The slab boundaries, moved at rebuilds to follow the members' pace (`slabs.rs`).
     slabs: Slabs,
 }
@@ -566,6 +581,8 @@ impl<F: ContactFriction> Engine<F> {
                 ref_rate: 0.0,
                 ref_z0: 0.0,
                 ref_strain: 0.0,
+                approach_bound: 0.0,
+                pass_over_apart: true,
                 slabs,
             },
             n_particles: n,
@@ -1084,6 +1101,14 @@ impl<F: ContactFriction> TeamCtx<'_, F> {
                 .map(|b| f64::from_bits(b.load(Ordering::Relaxed)))
                 .fold(0.0, f64::max);
             let rebuild = st.force_rebuild || self.must_rebuild(m2, st.ref_strain);
+            if !rebuild {
+                // A running maximum: a pair passed over now has not touched since the rebuild
+                // (its flag and spring are still the rebuild's), which a bound that fell back
+                // could not promise.
+                st.approach_bound = st
+                    .approach_bound
+                    .max(self.approach_bound(m2, st.ref_strain));
+            }
             if rebuild {
                 st.force_rebuild = false;
                 if !self.rebuild(mine, st, &mut pace) {
@@ -1125,6 +1150,16 @@ impl<F: ContactFriction> TeamCtx<'_, F> {
         2.0 * m + ref_strain.abs() * (two_r_max + 2.0 * m) > skin
     }
 
+    /// How much closer two grains of a listed pair can be now than at the last rebuild (m),
+    /// given the largest squared displacement `m2` relative to the reference shear flow and
+    /// that flow's strain Γ since the rebuild: with pᵢ = qᵢ + Γ (qᵢ,z − z0) x̂ + uᵢ and
+    /// |uᵢ| ≤ m, |pₐ − p_b| ≥ |qₐ − q_b| − |Γ| |qₐ,z − q_b,z| − 2m, and a listed pair has
+    /// |qₐ,z − q_b,z| ≤ |qₐ − q_b| < Rₐ + R_b + skin ≤ halo. The same on every member (global
+    /// `m2`); it only decides which pairs are known to be apart, never a result.
+    fn approach_bound(&self, m2: f64, ref_strain: f64) -> f64 {
+        2.0 * m2.sqrt() + ref_strain.abs() * self.geom.halo
+    }
+
     /// Neighbour rebuild: saves the history per grain, wraps positions, migrates grains between
     /// slabs with their history, sorts each slab spatially, exchanges ghosts and rebuilds the
     /// pair lists, restoring each pair's spring from the id-keyed history. Returns `false` when
@@ -1137,6 +1172,7 @@ impl<F: ContactFriction> TeamCtx<'_, F> {
     ) -> bool {
         st.rebuilds += 1;
         st.ref_strain = 0.0;
+        st.approach_bound = 0.0;
         // Every member reads the same busy times (published before the barrier that led
         // here), so every member moves the boundaries the same way.
         let busy: Vec<f64> = self
@@ -1200,6 +1236,11 @@ impl<F: ContactFriction> TeamCtx<'_, F> {
                 c.max_overlap,
                 st.step,
                 record,
+                if st.pass_over_apart {
+                    st.approach_bound
+                } else {
+                    f64::INFINITY
+                },
             );
             let walls = d.finish(c.gravity, c.drag, c.dt, kick, st.step, rv);
             self.wall_partials[*k].store(walls);
@@ -2217,6 +2258,7 @@ impl Domain {
             self.hist_start[k + 1] += self.hist_start[k];
         }
         self.pair_found.clear();
+        self.found_gap.clear();
         self.pair_keys[0].clear();
         self.pair_keys[1].clear();
         // Searchers: owned mobile grains (against everything) and foreign mobile ghosts (against
@@ -2319,6 +2361,17 @@ impl Domain {
                             self.pair_keys[usize::from(apart)]
                                 .push((key, self.pair_found.len() as u32));
                             self.pair_found.push(([a as u32, b as u32], xi));
+                            // The gap as the force loop computes it now: its operations on
+                            // the same positions in the pair's canonical orientation, so the
+                            // same bits in any decomposition.
+                            self.found_gap.push(if apart {
+                                let (pa, pb) = (self.pos[a], self.pos[b]);
+                                let dc =
+                                    geom.min_image([pa[0] - pb[0], pa[1] - pb[1], pa[2] - pb[2]]);
+                                dot(dc, dc).sqrt() - rs
+                            } else {
+                                f64::NEG_INFINITY
+                            });
                         }
                     }
                 }
@@ -2333,15 +2386,41 @@ impl Domain {
         for keys in self.pair_keys.iter_mut() {
             keys.sort_unstable();
         }
+        // The pairs apart regrouped by gap (GAP_GROUPS groups of skin / GAP_GROUPS each, by a
+        // stable counting sort: in (group, lower id, higher id) order), so that a chunk of four
+        // holds pairs of similar gaps and the force loop can pass over the chunks whose
+        // smallest gap no approach since the rebuild can have closed (`kernel::run_chunks`).
+        const GAP_GROUPS: usize = 16;
+        let group = |gap: f64| ((gap / geom.skin * GAP_GROUPS as f64) as usize).min(GAP_GROUPS - 1);
+        let mut start = [0usize; GAP_GROUPS + 1];
+        for &(_, c) in &self.pair_keys[1] {
+            start[group(self.found_gap[c as usize]) + 1] += 1;
+        }
+        for k in 0..GAP_GROUPS {
+            start[k + 1] += start[k];
+        }
+        self.apart_by_gap.clear();
+        self.apart_by_gap.resize(self.pair_keys[1].len(), (0, 0));
+        for &(key, c) in &self.pair_keys[1] {
+            let k = &mut start[group(self.found_gap[c as usize])];
+            self.apart_by_gap[*k] = (key, c);
+            *k += 1;
+        }
+        std::mem::swap(&mut self.pair_keys[1], &mut self.apart_by_gap);
         self.pair_ab.clear();
         self.pair_tgt.clear();
         self.pair_touch.clear();
         let np = self.pair_found.len();
         self.pair_xi.resize(np);
         self.pair_geo.resize(np);
+        self.chunk_gap.clear();
+        self.chunk_gap.resize(np / 4, f64::INFINITY);
         for (apart, keys) in self.pair_keys.iter().enumerate() {
             for &(_, c) in keys {
                 let (ab, xi) = self.pair_found[c as usize];
+                if let Some(g) = self.chunk_gap.get_mut(self.pair_ab.len() / 4) {
+                    *g = g.min(self.found_gap[c as usize]);
+                }
                 self.pair_xi.set(self.pair_ab.len(), xi);
                 self.pair_ab.push(ab);
                 // What the force loop will find at these positions; it relies on "not
@@ -2548,6 +2627,71 @@ mod tests {
             assert!(
                 ref_strain == 0.0 || a > c,
                 "γ = {ref_strain}: {a:e} vs {c:e}"
+            );
+        }
+    }
+
+    /// Passing over the chunks known to be apart (`approach_bound`, `chunk_gap`) changes no
+    /// bit of a sheared cell's trajectory, on one slab and on two, with the reference shear
+    /// flow that the bound's affine term covers; and it does pass over chunks.
+    #[test]
+    fn passing_over_apart_chunks_changes_no_bit() {
+        let base = crate::shear::ShearConfig {
+            cell_x_d: 9.0,
+            cell_y_d: 5.0,
+            height_d: 3.0,
+            ..crate::shear::ShearConfig::default()
+        };
+        let pack = crate::shear::compact(&base).unwrap();
+        let run = |threads: usize, pass_over: bool| {
+            let cfg = EngineConfig {
+                box_x: pack.box_xy[0],
+                box_y: pack.box_xy[1],
+                dt: pack.dt,
+                threads,
+                ..EngineConfig::default()
+            };
+            let mut ps = pack.particles.clone();
+            for p in ps.iter_mut().filter(|p| p.kind == Kind::Mobile) {
+                p.vel = [0.2 * (p.pos[2] / 5e-3), 0.01 * (p.pos[0] * 1e3).sin(), 0.0];
+            }
+            let rigid = RigidBody {
+                mass: pack.wall_mass,
+                velocity: [0.2, 0.0, 0.0],
+                free: [false, false, true],
+                external_force: [0.0, 0.0, -1000.0 * pack.box_xy[0] * pack.box_xy[1]],
+                max_speed: None,
+            };
+            let friction = crate::contact::ConstantFriction(0.5);
+            let mut eng = Engine::new(cfg, friction, ps, Some(rigid)).unwrap();
+            eng.set_reference_shear(40.0, 0.0).unwrap();
+            eng.state.pass_over_apart = pass_over;
+            let count = |e: &Engine<_>| -> u64 {
+                e.with_view(|d| d.iter().map(|d| d.chunks_passed_over).sum())
+            };
+            // (Construction computes the first forces with the default, passing over.)
+            let before = count(&eng);
+            eng.run(1500).unwrap();
+            let passed = count(&eng) - before;
+            let bits: Vec<u64> = eng
+                .particles()
+                .iter()
+                .flat_map(|p| p.pos.into_iter().chain(p.vel).chain(p.omega))
+                .map(f64::to_bits)
+                .collect();
+            (bits, passed, eng.rebuild_count())
+        };
+        for threads in [1, 2] {
+            let (with, passed, rebuilds) = run(threads, true);
+            let (without, none, _) = run(threads, false);
+            assert!(
+                rebuilds > 3 && passed > 1000,
+                "{rebuilds} rebuilds, {passed} chunks"
+            );
+            assert_eq!(none, 0);
+            assert!(
+                with == without,
+                "{threads} threads: the trajectories differ"
             );
         }
     }

@@ -123,6 +123,9 @@ struct Params {
     ly: f64,
     step: u64,
     record: bool,
+    /// Chunks whose smallest gap at the rebuild exceeds this (m) are apart and untouched since
+    /// (see `run_chunks`).
+    skip_gap: f64,
 }
 
 /// What the loop reads: the grains (owned and ghosts) and the pair list.
@@ -134,6 +137,9 @@ struct Grains<'a> {
     pair_ab: &'a [[u32; 2]],
     pair_geo: &'a PairLanes<5>,
     pair_tgt: &'a [[u32; 2]],
+    /// Per chunk of four pairs, its smallest gap at the rebuild (`Domain::chunk_gap`); may be
+    /// empty (no chunk passed over).
+    chunk_gap: &'a [f64],
 }
 
 /// What the loop writes: the springs, the touch flags, the recorded contact quantities, the
@@ -167,6 +173,7 @@ impl Domain {
         max_overlap: f64,
         step: u64,
         record: bool,
+        approach_bound: f64,
     ) {
         let k = Params {
             e4: 4.0 / 3.0 * law.e_star,
@@ -182,6 +189,9 @@ impl Domain {
             ly: geom.ly,
             step,
             record,
+            // The margin covers the rounding of the gaps and of the bound (~10⁻¹⁶ relative of
+            // ~10⁻³ m) by six orders of magnitude.
+            skip_gap: approach_bound + 1e-9 * geom.skin,
         };
         // Forces are scattered straight into the owned grains' sums, pair by pair in the list's
         // order (see `build_pairs`), which fixes each grain's order of summation. The sums are
@@ -190,7 +200,8 @@ impl Domain {
             .iter()
             .all(|s| s.0.iter().all(|&c| c == 0.0)));
         let (grains, mut sums) = self.split_for_pairs();
-        run(&k, friction, &grains, &mut sums);
+        let passed_over = run(&k, friction, &grains, &mut sums);
+        self.chunks_passed_over += passed_over;
     }
 
     fn split_for_pairs(&mut self) -> (Grains<'_>, Sums<'_>) {
@@ -203,6 +214,7 @@ impl Domain {
                 pair_ab: &self.pair_ab,
                 pair_geo: &self.pair_geo,
                 pair_tgt: &self.pair_tgt,
+                chunk_gap: &self.chunk_gap,
             },
             Sums {
                 pair_xi: &mut self.pair_xi,
@@ -217,22 +229,22 @@ impl Domain {
 
 /// Chunks of four lanes: in AVX2 registers when the CPU has AVX2, else portable (the same
 /// operations either way, so the same bits).
-fn run<F: ContactFriction>(k: &Params, friction: &F, g: &Grains, s: &mut Sums) {
+/// Returns the number of chunks passed over.
+fn run<F: ContactFriction>(k: &Params, friction: &F, g: &Grains, s: &mut Sums) -> u64 {
     #[cfg(target_arch = "x86_64")]
     if std::arch::is_x86_feature_detected!("avx2") {
         // SAFETY: `run_avx2` only needs the AVX2 instructions, present on this CPU (checked
         // on the line above).
-        unsafe { run_avx2(k, friction, g, s) };
-        return;
+        return unsafe { run_avx2(k, friction, g, s) };
     }
-    run_chunks::<4, V<4>, F>(k, friction, g, s);
+    run_chunks::<4, V<4>, F>(k, friction, g, s)
 }
 
 /// The only place `A4` lane vectors are made (see `lanes.rs`, module `avx2`).
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2")]
-fn run_avx2<F: ContactFriction>(k: &Params, friction: &F, g: &Grains, s: &mut Sums) {
-    run_chunks::<4, A4, F>(k, friction, g, s);
+fn run_avx2<F: ContactFriction>(k: &Params, friction: &F, g: &Grains, s: &mut Sums) -> u64 {
+    run_chunks::<4, A4, F>(k, friction, g, s)
 }
 
 /// Chunks of `N` pairs in lanes `L`, then the remaining pairs one at a time.
@@ -242,7 +254,7 @@ fn run_chunks<const N: usize, L: Lanes<N>, F: ContactFriction>(
     friction: &F,
     g: &Grains,
     s: &mut Sums,
-) {
+) -> u64 {
     let np = g.pair_ab.len();
     // One length for the three arrays the loop gathers from: each index is then checked
     // once, not once per array.
@@ -253,7 +265,17 @@ fn run_chunks<const N: usize, L: Lanes<N>, F: ContactFriction>(
         ..*g
     };
     let mut p = 0;
+    let mut passed_over = 0;
     while p + N <= np {
+        // A chunk whose smallest gap at the rebuild exceeds the largest approach since has
+        // not touched since: its flags are false and its springs zero (as the rebuild left
+        // them), exactly what computing it would find and write. Passing over it changes no
+        // bit.
+        if N == 4 && g.chunk_gap.get(p / 4).is_some_and(|&gap| gap > k.skip_gap) {
+            p += N;
+            passed_over += 1;
+            continue;
+        }
         chunk::<N, L, F>(p, k, friction, g, s);
         p += N;
     }
@@ -261,6 +283,7 @@ fn run_chunks<const N: usize, L: Lanes<N>, F: ContactFriction>(
         chunk::<1, V<1>, F>(p, k, friction, g, s);
         p += 1;
     }
+    passed_over
 }
 
 /// Pairs `p0 .. p0 + N`.
@@ -528,6 +551,7 @@ mod tests {
                 ly: LX,
                 step: 7,
                 record,
+                skip_gap: 0.0,
             },
         };
         for _ in 0..n {
@@ -585,7 +609,7 @@ mod tests {
     fn forces<F: ContactFriction>(
         f: &Fixture,
         friction: &F,
-        body: impl Fn(&Params, &F, &Grains, &mut Sums),
+        body: impl Fn(&Params, &F, &Grains, &mut Sums) -> u64,
     ) -> Out {
         let np = f.pair_ab.len();
         let lanes = |v: &[[f64; 3]]| {
@@ -614,6 +638,7 @@ mod tests {
             pair_ab: &f.pair_ab,
             pair_geo: &geo,
             pair_tgt: &f.pair_tgt,
+            chunk_gap: &[],
         };
         let mut sums = Sums {
             pair_xi: &mut xi,
