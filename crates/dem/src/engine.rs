@@ -38,7 +38,7 @@ mod kernel;
 mod lanes;
 mod slabs;
 mod wall_sum;
-use kernel::PairLanes;
+use kernel::{PairLanes, TouchFlags};
 use slabs::{Pace, Slabs};
 use wall_sum::WallSum;
 
@@ -228,7 +228,7 @@ struct Domain {
     // pair list, aligned arrays
     pair_ab: Vec<[u32; 2]>,
     pair_xi: PairLanes<3>,
-    pair_touch: Vec<bool>,
+    pair_touch: TouchFlags,
     pair_aux: Vec<PairAux>,
     // owned index receiving each side's force (NONE for a foreign ghost)
     pair_tgt: Vec<[u32; 2]>,
@@ -904,7 +904,7 @@ impl<F: ContactFriction> Engine<F> {
         self.with_view(|ds| {
             for d in ds {
                 for (p, ab) in d.pair_ab.iter().enumerate() {
-                    if !d.pair_touch[p] {
+                    if !d.pair_touch.get(p) {
                         continue;
                     }
                     let a = ab[0] as usize;
@@ -972,7 +972,7 @@ impl<F: ContactFriction> Engine<F> {
                 for (p, ab) in d.pair_ab.iter().enumerate() {
                     let a = ab[0] as usize;
                     let owned_a = a < d.n_owned || d.image_of[a - d.n_owned] != NONE;
-                    if !d.pair_touch[p] || !owned_a {
+                    if !d.pair_touch.get(p) || !owned_a {
                         continue;
                     }
                     let (ra, rb) = (d.rad[a], d.rad[ab[1] as usize]);
@@ -1759,7 +1759,7 @@ impl Domain {
             w.u32(self.pair_ab[p][0]);
             w.u32(self.pair_ab[p][1]);
             w.v3(self.pair_xi.get(p));
-            w.u8(u8::from(self.pair_touch[p]));
+            w.u8(u8::from(self.pair_touch.get(p)));
             let a = self.pair_aux[p];
             w.f64(a.mu_p);
             w.f64(a.sliding_speed);
@@ -1825,7 +1825,7 @@ impl Domain {
     fn save_history(&mut self) {
         self.hist.clear();
         for (p, ab) in self.pair_ab.iter().enumerate() {
-            if !self.pair_touch[p] {
+            if !self.pair_touch.get(p) {
                 continue;
             }
             let (a, b) = (ab[0] as usize, ab[1] as usize);

@@ -81,6 +81,47 @@ impl<const K: usize> PairLanes<K> {
     }
 }
 
+/// One touch flag per pair, four pairs to a byte (bit l of byte b: pair 4b + l): a chunk of
+/// the force loop reads or writes its four flags as one byte.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub(super) struct TouchFlags {
+    bytes: Vec<u8>,
+    len: usize,
+}
+
+impl TouchFlags {
+    pub(super) fn clear(&mut self) {
+        self.bytes.clear();
+        self.len = 0;
+    }
+    pub(super) fn push(&mut self, touching: bool) {
+        if self.len.is_multiple_of(4) {
+            self.bytes.push(0);
+        }
+        self.bytes[self.len / 4] |= u8::from(touching) << (self.len % 4);
+        self.len += 1;
+    }
+    #[inline(always)]
+    pub(super) fn get(&self, p: usize) -> bool {
+        debug_assert!(p < self.len);
+        self.bytes[p / 4] >> (p % 4) & 1 != 0
+    }
+    #[inline(always)]
+    fn set(&mut self, p: usize, touching: bool) {
+        let (b, bit) = (&mut self.bytes[p / 4], 1u8 << (p % 4));
+        *b = if touching { *b | bit } else { *b & !bit };
+    }
+    /// The four flags of chunk `c` (pairs 4c .. 4c + 3) as bits.
+    #[inline(always)]
+    fn chunk(&self, c: usize) -> u32 {
+        u32::from(self.bytes[c])
+    }
+    #[inline(always)]
+    fn set_chunk(&mut self, c: usize, bits: u32) {
+        self.bytes[c] = bits as u8;
+    }
+}
+
 /// √(|ξ|²/|q|²), the factor that restores the spring's length after its projection q onto the
 /// new tangent plane, given `xn2` = (ξ·n)² = |ξ|² − |q|². The plane turns by ~10⁻³ rad per
 /// step, so ε = xn2/|q|² is ~10⁻⁶ and √(1 + ε) is its Taylor series to ε³ (truncation
@@ -146,7 +187,7 @@ struct Grains<'a> {
 /// owned grains' force and torque sums, the first error.
 struct Sums<'a> {
     pair_xi: &'a mut PairLanes<3>,
-    pair_touch: &'a mut [bool],
+    pair_touch: &'a mut TouchFlags,
     pair_aux: &'a mut [PairAux],
     ft: &'a mut [ForceTorque],
     err: &'a mut Option<DemError>,
@@ -309,13 +350,23 @@ fn chunk<const N: usize, L: Lanes<N>, F: ContactFriction>(
     let [rs, r_star, m_star, ra, rb] = g.pair_geo.load::<N, L>(p0);
     let touch = r2.lt(rs * rs);
     let touch_bits = touch.bits();
+    // Whole chunks read and write their four flags as one byte (`N` = 4 only ever runs on
+    // chunks that start at a multiple of four).
+    let whole = N == 4 && p0.is_multiple_of(4);
     if touch_bits == 0 {
         // A pair that did not touch at the last evaluation already has a zero spring (the
         // list is built with each pair's touch flag at the build's positions).
-        for l in 0..N {
-            if s.pair_touch[p0 + l] {
-                s.pair_touch[p0 + l] = false;
-                s.pair_xi.set(p0 + l, [0.0; 3]);
+        let was = if whole {
+            s.pair_touch.chunk(p0 / 4)
+        } else {
+            (0..N).fold(0, |b, l| b | (u32::from(s.pair_touch.get(p0 + l)) << l))
+        };
+        if was != 0 {
+            for l in 0..N {
+                if was >> l & 1 != 0 {
+                    s.pair_touch.set(p0 + l, false);
+                    s.pair_xi.set(p0 + l, [0.0; 3]);
+                }
             }
         }
         return;
@@ -446,13 +497,18 @@ fn chunk<const N: usize, L: Lanes<N>, F: ContactFriction>(
     // The springs of the chunk's four pairs in one go: zero where a pair does not touch.
     s.pair_xi
         .store::<N, L>(p0, select3::<N, L>(touch, xi, [zero; 3]));
+    if whole {
+        s.pair_touch.set_chunk(p0 / 4, touch_bits);
+    } else {
+        for l in 0..N {
+            s.pair_touch.set(p0 + l, touch_bits >> l & 1 != 0);
+        }
+    }
     for l in 0..N {
         let p = p0 + l;
         if touch_bits >> l & 1 == 0 {
-            s.pair_touch[p] = false;
             continue;
         }
-        s.pair_touch[p] = true;
         let [ta, tb] = g.pair_tgt[p];
         if ta != NONE {
             accumulate(&mut s.ft[ta as usize], rows_a[l]);
@@ -626,7 +682,8 @@ mod tests {
         for (p, &g) in f.pair_geo.iter().enumerate() {
             geo.set(p, g);
         }
-        let mut touch = f.pair_touch.clone();
+        let mut touch = TouchFlags::default();
+        f.pair_touch.iter().for_each(|&t| touch.push(t));
         let mut aux = vec![PairAux::default(); np];
         let mut ft = vec![ForceTorque::default(); f.n_owned];
         let mut err = None;
@@ -655,6 +712,7 @@ mod tests {
         body(&params, friction, &grains, &mut sums);
         assert!(err.is_none(), "{err:?}");
         let xi = (0..np).map(|p| xi.get(p)).collect();
+        let touch = (0..np).map(|p| touch.get(p)).collect();
         (xi, touch, aux, ft)
     }
 
