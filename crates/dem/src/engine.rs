@@ -2507,17 +2507,21 @@ impl Domain {
             match kind[i] {
                 Kind::Mobile => {
                     let im = inv_m[i];
-                    let m = if body_forces { 1.0 / im } else { 0.0 };
-                    if gravity {
-                        f = [f[0] + m * g[0], f[1] + m * g[1], f[2] + m * g[2]];
-                    }
-                    if drag > 0.0 {
-                        let v = vel[i];
-                        let c = m * drag;
-                        f = [f[0] - c * v[0], f[1] - c * v[1], f[2] - c * v[2]];
-                        let w = omg[i];
-                        let ci = drag / inv_i[i];
-                        t = [t[0] - ci * w[0], t[1] - ci * w[1], t[2] - ci * w[2]];
+                    // The mass only under the test: a division computed for every grain and
+                    // then discarded (what the compiler made of a select) cost ~2% of a step.
+                    if body_forces {
+                        let m = 1.0 / im;
+                        if gravity {
+                            f = [f[0] + m * g[0], f[1] + m * g[1], f[2] + m * g[2]];
+                        }
+                        if drag > 0.0 {
+                            let v = vel[i];
+                            let c = m * drag;
+                            f = [f[0] - c * v[0], f[1] - c * v[1], f[2] - c * v[2]];
+                            let w = omg[i];
+                            let ci = drag / inv_i[i];
+                            t = [t[0] - ci * w[0], t[1] - ci * w[1], t[2] - ci * w[2]];
+                        }
                     }
                     let (mut v, mut w) = (vel[i], omg[i]);
                     if kick {
