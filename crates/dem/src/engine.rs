@@ -2728,7 +2728,7 @@ mod tests {
         };
         d.build_pairs_with::<lanes::V<4>>(&geom);
         let portable = (d.pair_ab.clone(), d.pair_touch.clone());
-        let touching = portable.1.iter().filter(|&&t| t).count();
+        let touching = (0..portable.0.len()).filter(|&p| portable.1.get(p)).count();
         assert!(portable.0.len() > 100 && touching > 10 && touching < portable.0.len());
         #[cfg(target_arch = "x86_64")]
         if std::arch::is_x86_feature_detected!("avx2") {
