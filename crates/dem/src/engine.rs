@@ -347,8 +347,11 @@ struct StepState {
     /// Whether the force loop passes over the chunks known to be apart (always, except in
     /// the test that checks it changes no bit).
     pass_over_apart: bool,
-    /// The slab boundaries, moved at rebuilds to follow the members' pace (`slabs.rs`).
+    /// The slab boundaries, moved at rebuilds to follow the members' pace (`slabs.rs`)
+    /// unless `hold_bounds`.
     slabs: Slabs,
+    /// Whether the boundaries stay where they are (`Engine::set_slab_balancing`).
+    hold_bounds: bool,
 }
 
 /// What one run of the team does.
@@ -584,6 +587,7 @@ impl<F: ContactFriction> Engine<F> {
                 approach_bound: 0.0,
                 pass_over_apart: true,
                 slabs,
+                hold_bounds: false,
             },
             n_particles: n,
         };
@@ -734,6 +738,14 @@ impl<F: ContactFriction> Engine<F> {
             })?;
         self.state.force_rebuild = true;
         Ok(())
+    }
+
+    /// Whether the slab boundaries follow the members' pace (on by default). Off, they stay
+    /// where they are, or where [`Engine::set_slab_bounds`] puts them: a fixed decomposition,
+    /// for tests and for timing one. No result depends on it; in a distributed run every rank
+    /// must pass the same value.
+    pub fn set_slab_balancing(&mut self, on: bool) {
+        self.state.hold_bounds = !on;
     }
 
     /// Forces a neighbour rebuild (with migration and spatial sort) at the next step.
@@ -1180,7 +1192,9 @@ impl<F: ContactFriction> TeamCtx<'_, F> {
             .iter()
             .map(|b| f64::from_bits(b.load(Ordering::Relaxed)))
             .collect();
-        st.slabs.rebalance(&busy);
+        if !st.hold_bounds {
+            st.slabs.rebalance(&busy);
+        }
         pace.restart();
         let geom = &self.geom;
         for (k, d) in mine.iter_mut() {

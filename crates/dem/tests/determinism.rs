@@ -86,8 +86,8 @@ fn assert_same_bits(reference: &[Particle], other: &[Particle], threads: usize) 
 #[test]
 fn uneven_and_moving_slabs_do_not_change_a_bit() {
     // The slab boundaries follow the threads' pace (engine/slabs.rs); here they are forced
-    // far from even, twice, mid-run (the cell is 9d wide, a slab at least 2.4d): the
-    // trajectory must stay the 1-slab one to the bit.
+    // far from even, twice, mid-run (the cell is 9d wide, a slab at least 2.4d), and held
+    // there: the trajectory must stay the 1-slab one to the bit.
     let (cfg0, ps, rigid) = sheared_small_cell();
     let run = |threads: usize, moves: &[&[f64]]| {
         let cfg = EngineConfig {
@@ -97,6 +97,9 @@ fn uneven_and_moving_slabs_do_not_change_a_bit() {
         let lx = cfg.box_x;
         let mut eng = Engine::new(cfg, ConstantFriction(0.5), ps.clone(), Some(rigid)).unwrap();
         eng.run(500).unwrap();
+        // Held, so that they are where they were set whatever the load of the machine (the
+        // pace balancing would move them back towards even).
+        eng.set_slab_balancing(false);
         for fractions in moves {
             let bounds: Vec<f64> = fractions
                 .iter()
@@ -110,11 +113,9 @@ fn uneven_and_moving_slabs_do_not_change_a_bit() {
     let (_, p1) = run(1, &[&[0.0, 1.0], &[0.0, 1.0]]);
     let (b2, p2) = run(2, &[&[0.0, 0.3, 1.0], &[0.0, 0.7, 1.0]]);
     let (b3, p3) = run(3, &[&[0.0, 0.46, 0.73, 1.0], &[0.0, 0.27, 0.54, 1.0]]);
-    // Not vacuous: the last boundaries set are in place (the runs are too short for the
-    // pace balancing to move them: it needs 1 ms of work per member between rebuilds, or
-    // moves them only part of the way).
-    assert!(b2[1] > 0.55 * b2[2], "{b2:?}");
-    assert!(b3[1] < 0.4 * b3[3], "{b3:?}");
+    // Not vacuous: the last boundaries set are the ones in place.
+    assert!((b2[1] - 0.7 * b2[2]).abs() < 1e-12 * b2[2], "{b2:?}");
+    assert!((b3[1] - 0.27 * b3[3]).abs() < 1e-12 * b3[3], "{b3:?}");
     assert_same_bits(&p1, &p2, 2);
     assert_same_bits(&p1, &p3, 3);
 }
