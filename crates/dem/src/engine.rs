@@ -1256,7 +1256,14 @@ impl<F: ContactFriction> TeamCtx<'_, F> {
                     f64::INFINITY
                 },
             );
-            let walls = d.finish(c.gravity, c.drag, c.dt, kick, st.step, rv);
+            let walls = d.finish(FinishStep {
+                gravity: c.gravity,
+                drag: c.drag,
+                dt: c.dt,
+                kick,
+                step: st.step,
+                rigid_v: rv,
+            });
             self.wall_partials[*k].store(walls);
             if d.err.is_some() {
                 self.any_error.store(true, Ordering::Release);
@@ -1869,35 +1876,12 @@ impl Domain {
             .map(|h| h.owner as usize + 1)
             .max()
             .unwrap_or(0);
-        let start = &mut self.hist_start;
-        start.clear();
-        start.resize(n_ids + 1, 0);
-        for h in &self.hist {
-            start[h.owner as usize + 1] += 1;
-        }
-        for k in 0..n_ids {
-            start[k + 1] += start[k];
-        }
         let sorted = &mut self.hist_sorted;
-        sorted.clear();
-        sorted.resize(self.hist.len(), HistoryEntry::default());
-        for h in &self.hist {
-            let k = &mut start[h.owner as usize];
-            sorted[*k as usize] = *h;
-            *k += 1;
-        }
-        // `start[k]` is now where owner k's run ends.
+        let ends = counting_sort(&self.hist, sorted, n_ids, |h| h.owner as usize);
         let mut lo = 0;
-        for &hi in start[..n_ids].iter() {
-            let run = &mut sorted[lo..hi as usize];
-            // Insertion sort: stable, and runs are short.
-            for i in 1..run.len() {
-                let mut j = i;
-                while j > 0 && run[j - 1].partner > run[j].partner {
-                    run.swap(j - 1, j);
-                    j -= 1;
-                }
-            }
+        for &hi in &ends {
+            // Stable; the runs are short (the standard sort takes insertion sort for them).
+            sorted[lo..hi as usize].sort_by_key(|h| h.partner);
             lo = hi as usize;
         }
         std::mem::swap(&mut self.hist, sorted);
@@ -2202,6 +2186,13 @@ impl Domain {
         if foreign_j || self.kind[j] == Kind::Mobile {
             return false;
         }
+        self.within_reach(k, pi, ri, geom)
+    }
+
+    /// Whether candidate `k` (cell order) lies within Rᵢ + Rⱼ + skin of a searcher at `pi`
+    /// with radius `ri`: the scalar form of `near4`'s distance test.
+    #[inline(always)]
+    fn within_reach(&self, k: usize, pi: [f64; 3], ri: f64, geom: &Geom) -> bool {
         let q = self.cell_pos[k];
         let d = geom.min_image([pi[0] - q[0], pi[1] - q[1], pi[2] - q[2]]);
         let rc = ri + q[3] + geom.skin;
@@ -2330,12 +2321,8 @@ impl Domain {
                             !owned_i
                                 || (0..4).filter(|&l| valid >> l & 1 != 0).all(|l| {
                                     let k = k0 + l;
-                                    let q = self.cell_pos[k];
-                                    let d =
-                                        geom.min_image([pi[0] - q[0], pi[1] - q[1], pi[2] - q[2]]);
-                                    let rc = ri + q[3] + geom.skin;
-                                    let scalar =
-                                        self.cell_rank[k] > u64::from(idi) && dot(d, d) < rc * rc;
+                                    let scalar = self.cell_rank[k] > u64::from(idi)
+                                        && self.within_reach(k, pi, ri, geom);
                                     scalar == (takes >> l & 1 != 0)
                                 }),
                             "the four-lane candidate test differs from the scalar one"
@@ -2406,20 +2393,13 @@ impl Domain {
         // smallest gap no approach since the rebuild can have closed (`kernel::run_chunks`).
         const GAP_GROUPS: usize = 16;
         let group = |gap: f64| ((gap / geom.skin * GAP_GROUPS as f64) as usize).min(GAP_GROUPS - 1);
-        let mut start = [0usize; GAP_GROUPS + 1];
-        for &(_, c) in &self.pair_keys[1] {
-            start[group(self.found_gap[c as usize]) + 1] += 1;
-        }
-        for k in 0..GAP_GROUPS {
-            start[k + 1] += start[k];
-        }
-        self.apart_by_gap.clear();
-        self.apart_by_gap.resize(self.pair_keys[1].len(), (0, 0));
-        for &(key, c) in &self.pair_keys[1] {
-            let k = &mut start[group(self.found_gap[c as usize])];
-            self.apart_by_gap[*k] = (key, c);
-            *k += 1;
-        }
+        let found_gap = &self.found_gap;
+        counting_sort(
+            &self.pair_keys[1],
+            &mut self.apart_by_gap,
+            GAP_GROUPS,
+            |&(_, c)| group(found_gap[c as usize]),
+        );
         std::mem::swap(&mut self.pair_keys[1], &mut self.apart_by_gap);
         self.pair_ab.clear();
         self.pair_tgt.clear();
@@ -2458,51 +2438,32 @@ impl Domain {
     }
 
     /// Adds the body forces to the owned grains' contact sums, then the second half kick.
-    #[allow(clippy::too_many_arguments)]
-    fn finish(
-        &mut self,
-        g: [f64; 3],
-        drag: f64,
-        dt: f64,
-        kick: bool,
-        step: u64,
-        rigid_v: [f64; 3],
-    ) -> [WallSum; 2] {
+    fn finish(&mut self, s: FinishStep) -> [WallSum; 2] {
         #[cfg(target_arch = "x86_64")]
         if std::arch::is_x86_feature_detected!("avx2") {
             // SAFETY: the CPU has AVX2 (checked on the line above).
-            return unsafe { self.finish_avx2(g, drag, dt, kick, step, rigid_v) };
+            return unsafe { self.finish_avx2(s) };
         }
-        self.finish_body(g, drag, dt, kick, step, rigid_v)
+        self.finish_body(s)
     }
 
     /// `finish` compiled for AVX2, as `drift_avx2`.
     #[cfg(target_arch = "x86_64")]
     #[target_feature(enable = "avx2")]
-    #[allow(clippy::too_many_arguments)]
-    fn finish_avx2(
-        &mut self,
-        g: [f64; 3],
-        drag: f64,
-        dt: f64,
-        kick: bool,
-        step: u64,
-        rigid_v: [f64; 3],
-    ) -> [WallSum; 2] {
-        self.finish_body(g, drag, dt, kick, step, rigid_v)
+    fn finish_avx2(&mut self, s: FinishStep) -> [WallSum; 2] {
+        self.finish_body(s)
     }
 
     #[inline(always)]
-    #[allow(clippy::too_many_arguments)]
-    fn finish_body(
-        &mut self,
-        g: [f64; 3],
-        drag: f64,
-        dt: f64,
-        kick: bool,
-        step: u64,
-        rigid_v: [f64; 3],
-    ) -> [WallSum; 2] {
+    fn finish_body(&mut self, s: FinishStep) -> [WallSum; 2] {
+        let FinishStep {
+            gravity: g,
+            drag,
+            dt,
+            kick,
+            step,
+            rigid_v,
+        } = s;
         // The shear cell has neither gravity nor drag: skip the division for the mass then, and
         // the sums stay the contact sums.
         let gravity = g != [0.0; 3];
@@ -2575,6 +2536,49 @@ impl Domain {
         }
         walls
     }
+}
+
+/// What `Domain::finish` needs besides the grains.
+#[derive(Clone, Copy)]
+struct FinishStep {
+    /// Gravity (m s⁻²).
+    gravity: [f64; 3],
+    /// Drag rate (s⁻¹), 0 for none.
+    drag: f64,
+    dt: f64,
+    /// Whether to apply the second half kick (not at construction).
+    kick: bool,
+    /// The step, for error reports.
+    step: u64,
+    /// The rigid body's velocity (m s⁻¹), given to its grains.
+    rigid_v: [f64; 3],
+}
+
+/// A stable counting sort of `src` into `dst` by `key`, whose values are below `n_keys`:
+/// linear, where the rebuild's general sorts were a large part of it. Returns the end of each
+/// key's run in `dst`.
+fn counting_sort<T: Copy + Default>(
+    src: &[T],
+    dst: &mut Vec<T>,
+    n_keys: usize,
+    key: impl Fn(&T) -> usize,
+) -> Vec<u32> {
+    let mut start = vec![0u32; n_keys + 1];
+    for x in src {
+        start[key(x) + 1] += 1;
+    }
+    for k in 0..n_keys {
+        start[k + 1] += start[k];
+    }
+    dst.clear();
+    dst.resize(src.len(), T::default());
+    for x in src {
+        let k = &mut start[key(x)];
+        dst[*k as usize] = *x;
+        *k += 1;
+    }
+    start.truncate(n_keys);
+    start
 }
 
 /// A rigid-wall grain's drift over one step: its owner (`drift`) and every slab holding it as
