@@ -19,8 +19,10 @@
 //! One `run` is one parallel region: a team of threads (thread t owns slabs t, t + team, …)
 //! steps in lockstep, separated by spinning barriers (`team.rs`): drift and pack the ghost
 //! states → barrier → (rebuild: migrate → barrier → sort, select ghosts → barrier → lists)
-//! unpack, forces → barrier → every thread adds up the slabs' exact wall-force sums and kicks its copy of the
-//! rigid body. Per step there are two barriers and no allocation; every member advances an
+//! unpack, forces (and, unless the step is the run's last, the mobile grains' first half kick
+//! and drift of the next step, see `FinishStep::drift_next`) → barrier → every thread adds up
+//! the slabs' exact wall-force sums and kicks its copy of the rigid body. Per step there are
+//! two barriers and no allocation; every member advances an
 //! identical copy of the shared state (`StepState`). At each rebuild the slab boundaries move
 //! towards equal working times of the members (`engine/slabs.rs`): the decomposition follows
 //! the machine's timing, which is harmless because nothing above depends on it.
@@ -221,6 +223,11 @@ struct Domain {
     // lowest and highest z of the owned frozen grains at the last rebuild (None: not known,
     // after the grains changed since), see `drift`
     frozen_z: Option<[f64; 2]>,
+    // Some when `finish` already gave the mobile grains the next step's first half kick and
+    // drift (see `FinishStep::drift_next`)
+    predrift: Option<Predrift>,
+    // owned grains 0..n_mobile are the mobile ones (see `mobile_run`)
+    n_mobile: usize,
     // ghosts only (index g - n_owned): owned index of which this ghost is a periodic image
     image_of: Vec<u32>,
     // local indices of the ghosts of rigid-wall grains (moved by `unpack`, not sent)
@@ -1085,7 +1092,7 @@ impl<F: ContactFriction> TeamCtx<'_, F> {
                 if !self.rebuild(mine, st, &mut pace) {
                     return;
                 }
-                self.forces(mine, st, false, false, true);
+                self.forces(mine, st, false, false, true, None);
                 if self.sync_forces(mine, &mut pace) && !self.any_error.load(Ordering::Acquire) {
                     self.wall_sums(st);
                 }
@@ -1127,8 +1134,11 @@ impl<F: ContactFriction> TeamCtx<'_, F> {
                     return;
                 }
             }
-            // Per-contact measurements are kept for the last step of the run only.
-            self.forces(mine, st, !rebuild, true, s + 1 == n_steps);
+            // Per-contact measurements are kept for the last step of the run only; the steps
+            // before it drift their mobile grains for the next step in `finish`.
+            let last = s + 1 == n_steps;
+            let drift_next = (!last).then_some((st.ref_strain + st.ref_rate * dt, st.ref_z0));
+            self.forces(mine, st, !rebuild, true, last, drift_next);
             if !self.sync_forces(mine, &mut pace) || self.any_error.load(Ordering::Acquire) {
                 return;
             }
@@ -1235,6 +1245,7 @@ impl<F: ContactFriction> TeamCtx<'_, F> {
         unpack: bool,
         kick: bool,
         record: bool,
+        drift_next: Option<(f64, f64)>,
     ) {
         let rv = st.rigid.map(|r| r.velocity).unwrap_or([0.0; 3]);
         let c = self.cfg;
@@ -1263,6 +1274,7 @@ impl<F: ContactFriction> TeamCtx<'_, F> {
                 kick,
                 step: st.step,
                 rigid_v: rv,
+                drift_next,
             });
             self.wall_partials[*k].store(walls);
             if d.err.is_some() {
@@ -1603,6 +1615,11 @@ impl Domain {
         self.ft.push(ForceTorque::default());
         self.pos0.push(pos);
         self.frozen_z = None;
+        // The mobile run grows while only mobile grains came (a later mobile grain breaks it
+        // until the next `spatial_sort`; `mobile_run` checks).
+        if kind == Kind::Mobile && self.n_mobile == self.n_owned {
+            self.n_mobile += 1;
+        }
         self.n_owned += 1;
     }
 
@@ -1643,39 +1660,41 @@ impl Domain {
 
     #[inline(always)]
     fn drift_body(&mut self, dt: f64, rigid_v: [f64; 3], ref_strain: f64, z0: f64) -> f64 {
+        // The mobile grains may have drifted already, at the end of the last step's `finish`.
+        let pre = self.predrift.take();
+        debug_assert!(pre.is_none_or(|p| p.ref_strain.to_bits() == ref_strain.to_bits()));
         // The owned arrays as slices of one length, taken once: indexing them needs no bounds
         // check, and their buffers are not re-read from `self` after every store.
         let n = self.n_owned;
+        let n_mobile = self.mobile_run();
         let (kind, inv_m, inv_i) = (&self.kind[..n], &self.inv_m[..n], &self.inv_i[..n]);
         let (ft, pos0) = (&mut self.ft[..n], &self.pos0[..n]);
         let (pos, vel, omg) = (&mut self.pos[..n], &mut self.vel[..n], &mut self.omg[..n]);
-        let skip_frozen = ref_strain == 0.0 || self.frozen_z.is_some();
-        // A plain comparison (one `maxsd`), not `f64::max`, whose NaN rules put four
-        // instructions on the chain that links every grain to the previous one.
-        let mut m = 0.0f64;
-        for i in 0..n {
-            // The sums of the last step are read here for the last time: zeroed now, while
-            // their line is in L1, they are ready for this step's pair loop (which adds into
-            // them and does not clear them; a separate pass cost 2% of the step).
-            let (f, t) = (ft[i].force(), ft[i].torque());
-            ft[i] = ForceTorque::default();
-            let p = match kind[i] {
-                Kind::Mobile => {
-                    // Updated in registers and stored once: reading back a vector that was
-                    // just written lane by lane stalls store-to-load forwarding (~12% of the
-                    // step before this was so).
-                    let (im, ii) = (inv_m[i], inv_i[i]);
-                    let (mut v, mut w, mut p) = (vel[i], omg[i], pos[i]);
-                    for ax in 0..3 {
-                        v[ax] += 0.5 * dt * f[ax] * im;
-                        w[ax] += 0.5 * dt * t[ax] * ii;
-                        p[ax] += dt * v[ax];
-                    }
+        let mut m = match pre {
+            Some(p) => p.m,
+            None => {
+                let mut m = 0.0f64;
+                for i in 0..n_mobile {
+                    // The sums of the last step are read here for the last time: zeroed now,
+                    // while their line is in L1, they are ready for this step's pair loop
+                    // (which adds into them and does not clear them; a separate pass cost 2%
+                    // of the step).
+                    let (f, t) = (ft[i].force(), ft[i].torque());
+                    ft[i] = ForceTorque::default();
+                    let (v, w, p) =
+                        kick_and_drift(dt, f, t, inv_m[i], inv_i[i], vel[i], omg[i], pos[i]);
                     vel[i] = v;
                     omg[i] = w;
                     pos[i] = p;
-                    p
+                    m = max_plain(m, displacement2(p, pos0[i], ref_strain, z0));
                 }
+                m
+            }
+        };
+        let skip_frozen = ref_strain == 0.0 || self.frozen_z.is_some();
+        for i in n_mobile..n {
+            ft[i] = ForceTorque::default();
+            let p = match kind[i] {
                 Kind::Rigid => {
                     vel[i] = rigid_v;
                     pos[i] = rigid_drift(pos[i], rigid_v, dt);
@@ -1686,15 +1705,9 @@ impl Domain {
                 // lowest or the highest of them, found once per rebuild (below).
                 Kind::Frozen if skip_frozen => continue,
                 Kind::Frozen => pos[i],
+                Kind::Mobile => unreachable!("mobile grains come first (`mobile_run`)"),
             };
-            let q = pos0[i];
-            let d = [
-                p[0] - q[0] - ref_strain * (q[2] - z0),
-                p[1] - q[1],
-                p[2] - q[2],
-            ];
-            let d2 = dot(d, d);
-            m = if d2 > m { d2 } else { m };
+            m = max_plain(m, displacement2(p, pos0[i], ref_strain, z0));
         }
         if let (Some(zs), true) = (self.frozen_z, ref_strain != 0.0) {
             // The same operations as the loop's for a grain at rest at height z: its
@@ -1703,7 +1716,7 @@ impl Domain {
             for z in zs.into_iter().filter(|z| z.is_finite()) {
                 let dx = 0.0 - ref_strain * (z - z0);
                 let d2 = dot([dx, 0.0, 0.0], [dx, 0.0, 0.0]);
-                m = if d2 > m { d2 } else { m };
+                m = max_plain(m, d2);
             }
         }
         m
@@ -2041,6 +2054,7 @@ impl Domain {
             }
         }
         self.frozen_z = Some(frozen_z);
+        self.n_mobile = self.kind[..n].partition_point(|&k| k == Kind::Mobile);
         self.perm = perm;
     }
 
@@ -2463,68 +2477,82 @@ impl Domain {
             kick,
             step,
             rigid_v,
+            drift_next,
         } = s;
+        debug_assert!(kick || drift_next.is_none());
         // The shear cell has neither gravity nor drag: skip the division for the mass then, and
         // the sums stay the contact sums.
         let gravity = g != [0.0; 3];
         let body_forces = gravity || drag > 0.0;
         // Slices of one length, taken once (see `drift`).
         let n = self.n_owned;
+        let n_mobile = self.mobile_run();
         let kind = &self.kind[..n];
         let (inv_m, inv_i) = (&self.inv_m[..n], &self.inv_i[..n]);
         let (ft, vel, omg) = (&mut self.ft[..n], &mut self.vel[..n], &mut self.omg[..n]);
+        let (pos, pos0) = (&mut self.pos[..n], &self.pos0[..n]);
         let mut first_bad = None;
-        // [rigid, frozen]
-        let mut walls = [WallSum::default(); 2];
-        for i in 0..n {
+        let mut m = 0.0f64;
+        for i in 0..n_mobile {
             let mut f = ft[i].force();
             let mut t = ft[i].torque();
-            match kind[i] {
-                Kind::Mobile => {
-                    let im = inv_m[i];
-                    // The mass only under the test: a division computed for every grain and
-                    // then discarded (what the compiler made of a select) cost ~2% of a step.
-                    if body_forces {
-                        let m = 1.0 / im;
-                        if gravity {
-                            f = [f[0] + m * g[0], f[1] + m * g[1], f[2] + m * g[2]];
-                        }
-                        if drag > 0.0 {
-                            let v = vel[i];
-                            let c = m * drag;
-                            f = [f[0] - c * v[0], f[1] - c * v[1], f[2] - c * v[2]];
-                            let w = omg[i];
-                            let ci = drag / inv_i[i];
-                            t = [t[0] - ci * w[0], t[1] - ci * w[1], t[2] - ci * w[2]];
-                        }
-                    }
-                    let (mut v, mut w) = (vel[i], omg[i]);
-                    if kick {
-                        let ii = inv_i[i];
-                        for ax in 0..3 {
-                            v[ax] += 0.5 * dt * f[ax] * im;
-                            w[ax] += 0.5 * dt * t[ax] * ii;
-                        }
-                        vel[i] = v;
-                        omg[i] = w;
-                    }
-                    // NaN and ±inf propagate through the sum: one test for six numbers. The
-                    // position needs none: it was finite, and moved by dt times a velocity that
-                    // is tested here in the same step.
-                    let s = (v[0] + v[1]) + (v[2] + w[0]) + (w[1] + w[2]);
-                    if !s.is_finite() && first_bad.is_none() {
-                        first_bad = Some(i);
-                    }
+            let im = inv_m[i];
+            // The mass only under the test: a division computed for every grain and then
+            // discarded (what the compiler made of a select) cost ~2% of a step.
+            if body_forces {
+                let m = 1.0 / im;
+                if gravity {
+                    f = [f[0] + m * g[0], f[1] + m * g[1], f[2] + m * g[2]];
                 }
-                // Wall grains add their contact force to this slab's exact sums.
+                if drag > 0.0 {
+                    let v = vel[i];
+                    let c = m * drag;
+                    f = [f[0] - c * v[0], f[1] - c * v[1], f[2] - c * v[2]];
+                    let w = omg[i];
+                    let ci = drag / inv_i[i];
+                    t = [t[0] - ci * w[0], t[1] - ci * w[1], t[2] - ci * w[2]];
+                }
+            }
+            let (mut v, mut w) = (vel[i], omg[i]);
+            if kick {
+                let ii = inv_i[i];
+                for ax in 0..3 {
+                    v[ax] += 0.5 * dt * f[ax] * im;
+                    w[ax] += 0.5 * dt * t[ax] * ii;
+                }
+            }
+            // NaN and ±inf propagate through the sum: one test for six numbers. The position
+            // needs none: it was finite, and moved by dt times a velocity that is tested here
+            // in the same step.
+            let s = (v[0] + v[1]) + (v[2] + w[0]) + (w[1] + w[2]);
+            if !s.is_finite() && first_bad.is_none() {
+                first_bad = Some(i);
+            }
+            if let Some((ref_strain, z0)) = drift_next {
+                // The next step's `drift` of this grain, while its lines are in L1 (a second
+                // pass over the grains cost ~2% of a step on one thread, ~5% on two).
+                let p;
+                (v, w, p) = kick_and_drift(dt, f, t, im, inv_i[i], v, w, pos[i]);
+                pos[i] = p;
+                m = max_plain(m, displacement2(p, pos0[i], ref_strain, z0));
+                ft[i] = ForceTorque::default();
+            } else if body_forces {
+                ft[i] = ForceTorque::new(f, t);
+            }
+            vel[i] = v;
+            omg[i] = w;
+        }
+        // Wall grains add their contact force to this slab's exact sums: [rigid, frozen].
+        let mut walls = [WallSum::default(); 2];
+        for i in n_mobile..n {
+            let f = ft[i].force();
+            match kind[i] {
                 Kind::Rigid => {
                     vel[i] = rigid_v;
                     walls[0].add(f);
                 }
                 Kind::Frozen => walls[1].add(f),
-            }
-            if body_forces {
-                ft[i] = ForceTorque::new(f, t);
+                Kind::Mobile => unreachable!("mobile grains come first (`mobile_run`)"),
             }
         }
         if let (Some(i), None) = (first_bad, &self.err) {
@@ -2534,7 +2562,20 @@ impl Domain {
                 field: "position/velocity",
             });
         }
+        self.predrift = drift_next.map(|(ref_strain, _)| Predrift { ref_strain, m });
         walls
+    }
+
+    /// The number of owned grains that are mobile: they come first (`spatial_sort`, which
+    /// every step follows, puts them there; checked in debug builds).
+    #[inline(always)]
+    fn mobile_run(&self) -> usize {
+        let n_mobile = self.n_mobile;
+        debug_assert!(self.kind[..self.n_owned]
+            .iter()
+            .enumerate()
+            .all(|(i, &k)| (k == Kind::Mobile) == (i < n_mobile)));
+        n_mobile
     }
 }
 
@@ -2552,6 +2593,10 @@ struct FinishStep {
     step: u64,
     /// The rigid body's velocity (m s⁻¹), given to its grains.
     rigid_v: [f64; 3],
+    /// When the run goes on: the next step's reference strain and height (see `drift`), with
+    /// which the mobile grains take that step's first half kick and drift here. The same
+    /// operations on the same numbers as `drift` would do them, so the same bits.
+    drift_next: Option<(f64, f64)>,
 }
 
 /// A stable counting sort of `src` into `dst` by `key`, whose values are below `n_keys`:
@@ -2588,6 +2633,63 @@ fn rigid_drift(p: [f64; 3], rigid_v: [f64; 3], dt: f64) -> [f64; 3] {
     std::array::from_fn(|ax| p[ax] + dt * rigid_v[ax])
 }
 
+/// A mobile grain's first half kick (force `f`, torque `t`) and drift: the new velocity,
+/// angular velocity and position. Updated in registers and stored once by the callers: reading
+/// back a vector that was just written lane by lane stalls store-to-load forwarding (~12% of
+/// the step before this was so).
+#[allow(clippy::too_many_arguments)]
+#[inline(always)]
+fn kick_and_drift(
+    dt: f64,
+    f: [f64; 3],
+    t: [f64; 3],
+    inv_m: f64,
+    inv_i: f64,
+    mut v: [f64; 3],
+    mut w: [f64; 3],
+    mut p: [f64; 3],
+) -> ([f64; 3], [f64; 3], [f64; 3]) {
+    for ax in 0..3 {
+        v[ax] += 0.5 * dt * f[ax] * inv_m;
+        w[ax] += 0.5 * dt * t[ax] * inv_i;
+        p[ax] += dt * v[ax];
+    }
+    (v, w, p)
+}
+
+/// The squared displacement of a grain at `p` from its position `q` at the last rebuild,
+/// relative to the reference shear flow of strain `ref_strain` about height `z0`.
+#[inline(always)]
+fn displacement2(p: [f64; 3], q: [f64; 3], ref_strain: f64, z0: f64) -> f64 {
+    let d = [
+        p[0] - q[0] - ref_strain * (q[2] - z0),
+        p[1] - q[1],
+        p[2] - q[2],
+    ];
+    dot(d, d)
+}
+
+/// The larger of `m` and `x`: a plain comparison (one `maxsd`), not `f64::max`, whose NaN rules
+/// put four instructions on the chain that links every grain to the previous one. A NaN `x` is
+/// passed over, whatever the order of the grains.
+#[inline(always)]
+fn max_plain(m: f64, x: f64) -> f64 {
+    if x > m {
+        x
+    } else {
+        m
+    }
+}
+
+/// The mobile grains' share of the next step's `drift`, done by `finish`.
+#[derive(Clone, Copy, Debug)]
+struct Predrift {
+    /// The reference strain the displacements were measured with.
+    ref_strain: f64,
+    /// The largest squared displacement over the mobile grains.
+    m: f64,
+}
+
 fn permute<T: Copy>(v: &mut [T], perm: &[u32]) {
     let old: Vec<T> = perm.iter().map(|&k| v[k as usize]).collect();
     v[..old.len()].copy_from_slice(&old);
@@ -2604,7 +2706,11 @@ mod tests {
     fn frozen_grains_displacement_from_their_extreme_heights_is_exact() {
         let mut rng = SplitMix64::new(3);
         let mut d = Domain::default();
-        for id in 0..200u32 {
+        // Mobile grains first, as `spatial_sort` leaves them.
+        for id in (0..200u32)
+            .filter(|id| id % 3 == 0)
+            .chain((0..200).filter(|id| id % 3 != 0))
+        {
             // Mobile grains in the middle, frozen ones above and below: the frozen set the
             // maximum.
             let kind = if id % 3 == 0 {
@@ -2761,6 +2867,7 @@ mod tests {
         fn clone_state(&self) -> Domain {
             Domain {
                 n_owned: self.n_owned,
+                n_mobile: self.n_mobile,
                 id: self.id.clone(),
                 kind: self.kind.clone(),
                 rad: self.rad.clone(),

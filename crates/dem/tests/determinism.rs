@@ -141,3 +141,41 @@ fn slab_bounds_that_break_the_decomposition_are_refused() {
     }
     assert_eq!(eng.slab_bounds(), before);
 }
+
+#[test]
+fn runs_cut_into_batches_do_not_change_a_bit() {
+    // Within a run, each step's `finish` already takes the next step's first half kick and
+    // drift of the mobile grains (one pass over them instead of two); the last step of a run
+    // leaves them for the next run. Cutting the same steps into other runs must not change a
+    // bit, with body forces (gravity, drag) and a reference shear flow in the rebuild test.
+    let (cfg0, ps, rigid) = sheared_small_cell();
+    let run = |threads: usize, batches: &[u64]| {
+        let cfg = EngineConfig {
+            threads,
+            gravity: [0.0, 0.0, -9.81],
+            drag: 50.0,
+            ..cfg0.clone()
+        };
+        let mut eng = Engine::new(cfg, ConstantFriction(0.5), ps.clone(), Some(rigid)).unwrap();
+        eng.set_reference_shear(40.0, 1.5e-3).unwrap();
+        for &n in batches {
+            if n == 1 {
+                eng.step().unwrap();
+            } else {
+                eng.run(n).unwrap();
+            }
+        }
+        (eng.rebuild_count(), eng.particles())
+    };
+    let (r1, p1) = run(1, &[800]);
+    assert!(r1 > 3, "too few rebuilds ({r1})");
+    for (threads, batches) in [
+        (1, &[1, 1, 1, 97, 300, 1, 399][..]),
+        (2, &[250, 1, 549][..]),
+        (2, &[800][..]),
+    ] {
+        let (r, p) = run(threads, batches);
+        assert_eq!(r, r1, "{threads} threads, batches {batches:?}");
+        assert_same_bits(&p1, &p, threads);
+    }
+}
