@@ -228,6 +228,10 @@ struct Domain {
     predrift: Option<Predrift>,
     // owned grains 0..n_mobile are the mobile ones (see `mobile_run`)
     n_mobile: usize,
+    // grains arrived or left since the last reordering, and the rebuilds since it (see
+    // `spatial_sort`)
+    reordered: bool,
+    rebuilds_since_sort: u32,
     // ghosts only (index g - n_owned): owned index of which this ghost is a periodic image
     image_of: Vec<u32>,
     // local indices of the ghosts of rigid-wall grains (moved by `unpack`, not sent)
@@ -263,7 +267,7 @@ struct Domain {
     pair_found: Vec<([u32; 2], [f64; 3])>,
     pair_keys: [Vec<(u64, u32)>; 2],
     // the gap at the rebuild of each candidate (index as `pair_found`; −∞ if touching), and
-    // the apart keys regrouped by gap
+    // the apart keys regrouped by gap (first the scratch of the key sorts)
     found_gap: Vec<f64>,
     apart_by_gap: Vec<(u64, u32)>,
     err: Option<DemError>,
@@ -280,6 +284,32 @@ struct Geom {
 }
 
 impl Geom {
+    /// The rebuild test on the largest squared displacement `m2` (see
+    /// [`Engine::set_reference_shear`]).
+    ///
+    /// A pair not listed was at D ≥ Rₐ + R_b + skin at the rebuild; now (see `approach_bound`)
+    /// it is at least D √(1 − |Γ|) − 2m apart, which grows with D, so it cannot touch while
+    /// 2m + (Rₐ + R_b + skin)(1 − √(1 − |Γ|)) ≤ skin; the worst pair has Rₐ + R_b = 2R_max.
+    fn must_rebuild(&self, m2: f64, ref_strain: f64) -> bool {
+        let skin = self.skin;
+        if ref_strain == 0.0 {
+            return m2 > (0.5 * skin).powi(2);
+        }
+        2.0 * m2.sqrt() + self.halo * shear_closing(ref_strain) > skin
+    }
+
+    /// How much closer two grains of a listed pair can be now than at the last rebuild (m),
+    /// given the largest squared displacement `m2` relative to the reference shear flow and
+    /// that flow's strain Γ since the rebuild. With pᵢ = qᵢ + Γ (qᵢ,z − z0) x̂ + uᵢ, |uᵢ| ≤ m
+    /// and Δ = qₐ − q_b, D = |Δ|: |Δ + Γ Δz x̂|² = D² + 2Γ Δx Δz + Γ² Δz² ≥ D² (1 − |Γ|)
+    /// (as 2|Δx Δz| ≤ D²), so |pₐ − p_b| ≥ D √(1 − |Γ|) − 2m, closer by at most
+    /// 2m + D (1 − √(1 − |Γ|)); a listed pair has D < Rₐ + R_b + skin ≤ halo. The same on
+    /// every member (global `m2`); it only decides which pairs are known to be apart, never a
+    /// result.
+    fn approach_bound(&self, m2: f64, ref_strain: f64) -> f64 {
+        2.0 * m2.sqrt() + self.halo * shear_closing(ref_strain)
+    }
+
     #[inline(always)]
     fn min_image(&self, mut d: [f64; 3]) -> [f64; 3] {
         if d[0] > 0.5 * self.lx {
@@ -616,12 +646,13 @@ impl<F: ContactFriction> Engine<F> {
     }
 
     /// Sets the reference shear flow v_ref = `rate` (z − `z0`) x̂ (s⁻¹, m) of the rebuild test:
-    /// lists are rebuilt when 2m + |Γ| (2R_max + 2m) exceeds the skin, with m the largest
-    /// displacement relative to the reference flow since the last rebuild and Γ = ∫ rate dt.
-    /// This bound holds for any reference (a pair can only close by its non-affine motion plus
-    /// the affine shear across at most 2R_max + 2m in z), so correctness never depends on it;
-    /// in a sheared layer it removes the wall speed from the test. `rate = 0` (the default) is
-    /// the classic test m > skin/2.
+    /// lists are rebuilt when 2m + halo (1 − √(1 − |Γ|)) exceeds the skin, with m the largest
+    /// displacement relative to the reference flow since the last rebuild, Γ = ∫ rate dt and
+    /// halo = 2R_max + skin. This bound holds for any reference (a pair can only close by its
+    /// non-affine motion and by the affine shear, which shortens a distance D by at most
+    /// D (1 − √(1 − |Γ|)) ≈ D |Γ|/2), so correctness never depends on it; in a sheared layer
+    /// it removes the wall speed from the test. `rate = 0` (the default) is the classic test
+    /// m > skin/2.
     pub fn set_reference_shear(&mut self, rate: f64, z0: f64) -> Result<(), DemError> {
         for (name, v) in [("reference shear rate", rate), ("reference z0", z0)] {
             if !v.is_finite() {
@@ -1119,14 +1150,14 @@ impl<F: ContactFriction> TeamCtx<'_, F> {
                 .iter()
                 .map(|b| f64::from_bits(b.load(Ordering::Relaxed)))
                 .fold(0.0, f64::max);
-            let rebuild = st.force_rebuild || self.must_rebuild(m2, st.ref_strain);
+            let rebuild = st.force_rebuild || self.geom.must_rebuild(m2, st.ref_strain);
             if !rebuild {
                 // A running maximum: a pair passed over now has not touched since the rebuild
                 // (its flag and spring are still the rebuild's), which a bound that fell back
                 // could not promise.
                 st.approach_bound = st
                     .approach_bound
-                    .max(self.approach_bound(m2, st.ref_strain));
+                    .max(self.geom.approach_bound(m2, st.ref_strain));
             }
             if rebuild {
                 st.force_rebuild = false;
@@ -1158,28 +1189,6 @@ impl<F: ContactFriction> TeamCtx<'_, F> {
             ];
             st.sum_steps += 1;
         }
-    }
-
-    /// The rebuild test on the largest squared displacement `m2` (see
-    /// [`Engine::set_reference_shear`]).
-    fn must_rebuild(&self, m2: f64, ref_strain: f64) -> bool {
-        let skin = self.geom.skin;
-        if ref_strain == 0.0 {
-            return m2 > (0.5 * skin).powi(2);
-        }
-        let m = m2.sqrt();
-        let two_r_max = self.geom.halo - skin;
-        2.0 * m + ref_strain.abs() * (two_r_max + 2.0 * m) > skin
-    }
-
-    /// How much closer two grains of a listed pair can be now than at the last rebuild (m),
-    /// given the largest squared displacement `m2` relative to the reference shear flow and
-    /// that flow's strain Γ since the rebuild: with pᵢ = qᵢ + Γ (qᵢ,z − z0) x̂ + uᵢ and
-    /// |uᵢ| ≤ m, |pₐ − p_b| ≥ |qₐ − q_b| − |Γ| |qₐ,z − q_b,z| − 2m, and a listed pair has
-    /// |qₐ,z − q_b,z| ≤ |qₐ − q_b| < Rₐ + R_b + skin ≤ halo. The same on every member (global
-    /// `m2`); it only decides which pairs are known to be apart, never a result.
-    fn approach_bound(&self, m2: f64, ref_strain: f64) -> f64 {
-        2.0 * m2.sqrt() + ref_strain.abs() * self.geom.halo
     }
 
     /// Neighbour rebuild: saves the history per grain, wraps positions, migrates grains between
@@ -1615,6 +1624,7 @@ impl Domain {
         self.ft.push(ForceTorque::default());
         self.pos0.push(pos);
         self.frozen_z = None;
+        self.reordered = true;
         // The mobile run grows while only mobile grains came (a later mobile grain breaks it
         // until the next `spatial_sort`; `mobile_run` checks).
         if kind == Kind::Mobile && self.n_mobile == self.n_owned {
@@ -1942,6 +1952,7 @@ impl Domain {
             self.ft.swap_remove(i);
             self.pos0.swap_remove(i);
             self.frozen_z = None;
+            self.reordered = true;
             self.n_owned -= 1;
         }
     }
@@ -2008,9 +2019,23 @@ impl Domain {
         (ix, iy, iz)
     }
 
-    /// Reorders the owned grains by cell (memory locality for the pair loop).
+    /// Reorders the owned grains by cell (memory locality for the pair loop), and takes the
+    /// positions of this rebuild as the reference of the displacements.
+    ///
+    /// Between rebuilds a grain moves a small fraction of a cell, so the order stays good for
+    /// several rebuilds: the grains are reordered only every `RESORT_EVERY` rebuilds, or when
+    /// grains arrived or left (which breaks the order of the kinds that `mobile_run` needs).
+    /// No result depends on the order (see the module docs).
     fn spatial_sort(&mut self, geom: &Geom) {
+        const RESORT_EVERY: u32 = 4;
         let n = self.n_owned;
+        if !self.reordered && self.rebuilds_since_sort + 1 < RESORT_EVERY {
+            self.rebuilds_since_sort += 1;
+            self.take_reference_positions();
+            return;
+        }
+        self.reordered = false;
+        self.rebuilds_since_sort = 0;
         let g = self.grid(geom);
         let (_, ny, nz, ..) = g;
         // Mobile grains first, then the frozen, then the rigid ones, each group in cell order:
@@ -2042,6 +2067,15 @@ impl Domain {
         permute(&mut self.vel, &perm);
         permute(&mut self.omg, &perm);
         permute(&mut self.ft, &perm);
+        self.perm = perm;
+        self.n_mobile = self.kind[..n].partition_point(|&k| k == Kind::Mobile);
+        self.take_reference_positions();
+    }
+
+    /// The positions now as the reference of the displacements (`pos0`, `frozen_z`) and of the
+    /// cells (`bin_x`).
+    fn take_reference_positions(&mut self) {
+        let n = self.n_owned;
         let mut frozen_z = [f64::INFINITY, f64::NEG_INFINITY];
         for i in 0..n {
             self.bin_x[i] = self.pos[i][0];
@@ -2054,8 +2088,6 @@ impl Domain {
             }
         }
         self.frozen_z = Some(frozen_z);
-        self.n_mobile = self.kind[..n].partition_point(|&k| k == Kind::Mobile);
-        self.perm = perm;
     }
 
     /// Chooses the grains other slabs (and this slab's periodic images) need, and packs their
@@ -2397,9 +2429,18 @@ impl Domain {
         // positions at this rebuild, whatever the decomposition (see the module docs). Why the
         // two groups: contacts last many steps, so the force loop's touch test, a coin flip on
         // an id-ordered list, becomes predictable. (The keys are unique: each pair is found
-        // once. Sorting 16-byte keys, not the candidates, moves a third of the bytes.)
+        // once. Sorting 16-byte keys, not the candidates, moves a third of the bytes.) Two
+        // stable counting sorts, by the higher id and then by the lower one, put them in key
+        // order in linear time (a comparison sort was 7% of the rebuild).
+        let n_ids = self.id.iter().max().map_or(0, |&m| m as usize + 1);
         for keys in self.pair_keys.iter_mut() {
-            keys.sort_unstable();
+            counting_sort(keys, &mut self.apart_by_gap, n_ids, |&(k, _)| {
+                (k & u64::from(u32::MAX)) as usize
+            });
+            counting_sort(&self.apart_by_gap, keys, n_ids, |&(k, _)| {
+                (k >> 32) as usize
+            });
+            debug_assert!(keys.is_sorted());
         }
         // The pairs apart regrouped by gap (GAP_GROUPS groups of skin / GAP_GROUPS each, by a
         // stable counting sort: in (group, lower id, higher id) order), so that a chunk of four
@@ -2657,6 +2698,18 @@ fn kick_and_drift(
     (v, w, p)
 }
 
+/// 1 − √(1 − |Γ|): the largest fraction of a distance that an affine shear of strain Γ in the
+/// xz plane removes (see `Geom::approach_bound`), written without the cancellation of the
+/// difference; infinite from |Γ| = 1 (a rebuild is then due whatever the displacements).
+fn shear_closing(strain: f64) -> f64 {
+    let g = strain.abs();
+    if g < 1.0 {
+        g / (1.0 + (1.0 - g).sqrt())
+    } else {
+        f64::INFINITY
+    }
+}
+
 /// The squared displacement of a grain at `p` from its position `q` at the last rebuild,
 /// relative to the reference shear flow of strain `ref_strain` about height `z0`.
 #[inline(always)]
@@ -2702,6 +2755,62 @@ mod tests {
 
     /// The largest displacement of the frozen grains relative to the reference shear, taken
     /// from their lowest and highest heights, is the per-grain loop's maximum to the bit.
+    /// Two grains of radius R sheared affinely in the xz plane, their centres at 45° (the
+    /// orientation an affine shear closes fastest), each pushed towards the other by `push`:
+    /// the distance at strain Γ.
+    fn sheared_distance(d0: f64, strain: f64, push: f64) -> f64 {
+        let h = d0 / 2f64.sqrt();
+        // Δ = (h, 0, −h): the shear adds Γ Δz = −Γ h to Δx.
+        let dx = h - strain * h;
+        (dx * dx + h * h).sqrt() - 2.0 * push
+    }
+
+    #[test]
+    fn the_rebuild_test_and_the_approach_bound_cover_the_worst_affine_approach() {
+        let (r, skin) = (5e-4, 1e-4);
+        let geom = Geom {
+            lx: 1.0,
+            ly: 1.0,
+            halo: 2.0 * r + skin,
+            skin,
+            n_dom: 1,
+        };
+        // Tightness: where the test fires, the worst pair's gap in units of the skin is below
+        // this. The bound drops Γ² Δz² ≥ 0, ~Γ²/4 of D, small at the strains of a shear cell's
+        // rebuild (Γ ~ 0.01, `push` ~ 0.45 skin) and ~8% of the skin at Γ ~ 0.17 (no push); the
+        // bound before, |Γ| (2R + 2m), fired at a gap of 46% of the skin without a push.
+        for (push, tight) in [(0.0, 0.1), (0.3 * skin, 0.05), (0.45 * skin, 0.005)] {
+            // `push` is each grain's displacement: m = push, m² = push².
+            let m2 = push * push;
+            let mut first_rebuild = None;
+            for k in 0..=20_000 {
+                let strain = 0.3 * f64::from(k) / 20_000.0;
+                // A pair not listed (at the halo): the test must fire before it touches.
+                let unlisted = sheared_distance(geom.halo, strain, push);
+                let due = geom.must_rebuild(m2, strain);
+                assert!(
+                    unlisted >= 2.0 * r || due,
+                    "missed at Γ = {strain}, push {push}"
+                );
+                if due && first_rebuild.is_none() {
+                    first_rebuild = Some(unlisted);
+                }
+                // Listed pairs at every gap below the skin: never closer than the bound says.
+                for gap in [0.0, 0.25 * skin, 0.5 * skin, 0.99 * skin] {
+                    let d0 = 2.0 * r + gap;
+                    let closed = d0 - sheared_distance(d0, strain, push);
+                    assert!(
+                        closed <= geom.approach_bound(m2, strain) * (1.0 + 1e-12),
+                        "gap {gap:e}, Γ = {strain}: closed {closed:e}"
+                    );
+                }
+            }
+            let at = first_rebuild.expect("the test never fired");
+            let gap = (at - 2.0 * r) / skin;
+            assert!(gap < tight, "push {push:e}: fired at a gap of {gap} skin");
+        }
+    }
+
     #[test]
     fn frozen_grains_displacement_from_their_extreme_heights_is_exact() {
         let mut rng = SplitMix64::new(3);
