@@ -8,8 +8,8 @@ docs/dem/team-phases-2026-12-13.txt:
     env X=1 target/release/examples/bench_shear 2 0.5      # balancing on
     env NOBAL=1 target/release/examples/bench_shear 2 0.5  # boundaries fixed at L/2
 
-Each run prints, per thread, the milliseconds spent in unpack, pair loop, finish,
-drift + pack, rebuild and wall sums, and the waits at each barrier (p50/p90/p99).
+Each run prints, per thread, the milliseconds spent in unpack, pair loop, finish
+(with the next step's drift of the mobile grains), drift + pack, rebuild and wall sums, and the waits at each barrier (p50/p90/p99).
 """
 # Applies per-phase and per-barrier timing to a copy of the repo (not for committing).
 import sys
@@ -66,8 +66,11 @@ rep("""            if unpack {
             }
             let t1 = std::time::Instant::now();
             d.pair_forces(""")
-rep("""            let walls = d.finish(c.gravity, c.drag, c.dt, kick, st.step, rv);""","""            let t2 = std::time::Instant::now();
-            let walls = d.finish(c.gravity, c.drag, c.dt, kick, st.step, rv);
+rep("""            let walls = d.finish(FinishStep {""","""            let t2 = std::time::Instant::now();
+            let walls = d.finish(FinishStep {""")
+rep("""                drift_next,
+            });""","""                drift_next,
+            });
             let t3 = std::time::Instant::now();
             crate::team::PH.with(|p| { let mut p = p.borrow_mut(); p[0] += (t1-t0).as_nanos() as u64; p[1] += (t2-t1).as_nanos() as u64; p[2] += (t3-t2).as_nanos() as u64; });""")
 rep("""            for (k, d) in mine.iter_mut() {
