@@ -1138,7 +1138,7 @@ impl<F: ContactFriction> TeamCtx<'_, F> {
             st.ref_strain += st.ref_rate * dt;
             for (k, d) in mine.iter_mut() {
                 let m = d.drift(dt, rv, st.ref_strain, st.ref_z0);
-                d.pack(&mut self.outboxes[*k].write());
+                d.pack(*k, &mut self.outboxes[*k].write());
                 self.max_disp[*k].store(m.to_bits(), Ordering::Relaxed);
                 self.busy[*k].store(pace.busy_ns().to_bits(), Ordering::Relaxed);
             }
@@ -1733,8 +1733,9 @@ impl Domain {
     }
 
     /// Packs the per-step ghost states for every destination.
-    fn pack(&self, ob: &mut [SendList]) {
-        for sl in ob.iter_mut() {
+    fn pack(&self, me: usize, ob: &mut [SendList]) {
+        // Not this slab's own periodic images: no pair reads them (see `build_pairs_with`).
+        for sl in ob.iter_mut().filter(|sl| sl.dest != me) {
             // Only the mobile grains, listed first (see `select_ghosts`).
             let n_mobile = sl.states.len();
             for (k, &i) in sl.indices[..n_mobile].iter().enumerate() {
@@ -1756,9 +1757,14 @@ impl Domain {
     /// third less copying per step (a third of the shear cell's grains are wall grains).
     fn unpack(&mut self, me: usize, outboxes: &[Outbox], dt: f64, rigid_v: [f64; 3]) {
         let mut g = self.n_owned;
-        for ob in outboxes {
+        for (src, ob) in outboxes.iter().enumerate() {
             let ob = ob.read();
             for sl in ob.iter().filter(|s| s.dest == me) {
+                if src == me {
+                    // This slab's own periodic images: not read after the rebuild (`pack`).
+                    g += sl.records.len();
+                    continue;
+                }
                 for st in &sl.states {
                     self.pos[g] = st.pos;
                     self.vel[g] = st.vel;
@@ -2471,7 +2477,13 @@ impl Domain {
                     *g = g.min(self.found_gap[c as usize]);
                 }
                 self.pair_xi.set(self.pair_ab.len(), xi);
-                self.pair_ab.push(ab);
+                // A periodic image of an owned grain is replaced by the grain itself: an image
+                // holds the same position, velocity and spin bits (distances are taken with the
+                // minimum image), so the force loop reads the same numbers, and the images need
+                // no state after the rebuild (`pack`, `unpack` skip them: on one slab every
+                // ghost is an image).
+                let own = |l: u32| self.owned_index(l as usize).map_or(l, |o| o as u32);
+                self.pair_ab.push([own(ab[0]), own(ab[1])]);
                 // What the force loop will find at these positions; it relies on "not
                 // touching ⇒ zero spring" to skip rewriting the pairs that stay apart.
                 self.pair_touch.push(apart == 0);
