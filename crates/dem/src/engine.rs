@@ -228,10 +228,10 @@ struct Domain {
     predrift: Option<Predrift>,
     // owned grains 0..n_mobile are the mobile ones (see `mobile_run`)
     n_mobile: usize,
-    // grains arrived or left since the last reordering, and the rebuilds since it (see
-    // `spatial_sort`)
+    // grains arrived or left since the last reordering, and the rebuilds before the next
+    // spatial sort (0: at the next rebuild; see `spatial_sort`)
     reordered: bool,
-    rebuilds_since_sort: u32,
+    rebuilds_to_sort: u32,
     // ghosts only (index g - n_owned): owned index of which this ghost is a periodic image
     image_of: Vec<u32>,
     // local indices of the ghosts of rigid-wall grains (moved by `unpack`, not sent)
@@ -253,6 +253,8 @@ struct Domain {
     chunks_passed_over: u64,
     // rebuild scratch
     hist: Vec<HistoryEntry>,
+    // the entries of `hist` in order since `save_history` (immigrants append after them)
+    hist_saved: usize,
     // where each owner id's run of `hist` starts (index id), and one past the last owner
     hist_start: Vec<u32>,
     hist_sorted: Vec<HistoryEntry>,
@@ -1915,6 +1917,7 @@ impl Domain {
         }
         std::mem::swap(&mut self.hist, sorted);
         self.hist.dedup_by_key(|h| (h.owner, h.partner));
+        self.hist_saved = self.hist.len();
     }
 
     /// Wraps owned positions into the box and sends the grains that left the slab, with their
@@ -1979,10 +1982,37 @@ impl Domain {
         }
     }
 
-    /// Restores the (owner, partner) order of the history after immigration.
+    /// Restores the (owner, partner) order of the history after immigration: the entries
+    /// saved here are in order already (`save_history`), so only the immigrants' entries,
+    /// appended after them, are sorted, and the two runs merged (a sort of the whole was 5–9%
+    /// of a rebuild on two slabs). Each immigrant brings the entries of its own id, which no
+    /// saved entry has, so every key is unique.
     fn sort_history(&mut self) {
-        self.hist.sort_unstable_by_key(|h| (h.owner, h.partner));
-        self.hist.dedup_by_key(|h| (h.owner, h.partner));
+        let key = |h: &HistoryEntry| (h.owner, h.partner);
+        let saved = self.hist_saved.min(self.hist.len());
+        if saved == self.hist.len() {
+            return;
+        }
+        self.hist[saved..].sort_unstable_by_key(key);
+        let (old, new) = self.hist.split_at(saved);
+        let merged = &mut self.hist_sorted;
+        merged.clear();
+        merged.reserve(old.len() + new.len());
+        let (mut i, mut j) = (0, 0);
+        while i < old.len() && j < new.len() {
+            if key(&new[j]) < key(&old[i]) {
+                merged.push(new[j]);
+                j += 1;
+            } else {
+                merged.push(old[i]);
+                i += 1;
+            }
+        }
+        merged.extend_from_slice(&old[i..]);
+        merged.extend_from_slice(&new[j..]);
+        std::mem::swap(&mut self.hist, merged);
+        self.hist.dedup_by_key(|h| key(h));
+        debug_assert!(self.hist.is_sorted_by_key(key));
     }
 
     /// Cell grid of the slab including its halo: cell size ≥ halo width, periodic in y.
@@ -2029,19 +2059,32 @@ impl Domain {
     /// positions of this rebuild as the reference of the displacements.
     ///
     /// Between rebuilds a grain moves a small fraction of a cell, so the order stays good for
-    /// several rebuilds: the grains are reordered only every `RESORT_EVERY` rebuilds, or when
-    /// grains arrived or left (which breaks the order of the kinds that `mobile_run` needs).
-    /// No result depends on the order (see the module docs).
+    /// several rebuilds: the grains are sorted by cell every `RESORT_EVERY` rebuilds (the
+    /// first time at the first rebuild); at the rebuilds in between where grains arrived or
+    /// left, only the runs of the kinds (mobile grains first, which `mobile_run` needs) are
+    /// restored. No result depends on the order (see the module docs).
     fn spatial_sort(&mut self, geom: &Geom) {
         const RESORT_EVERY: u32 = 4;
         let n = self.n_owned;
-        if !self.reordered && self.rebuilds_since_sort + 1 < RESORT_EVERY {
-            self.rebuilds_since_sort += 1;
+        if self.rebuilds_to_sort > 0 {
+            self.rebuilds_to_sort -= 1;
+            if self.reordered {
+                // Grains arrived or left: only the kinds are put back in their runs, in the
+                // order the grains have (a stable counting sort by kind, linear).
+                self.reordered = false;
+                let idx: Vec<u32> = (0..n as u32).collect();
+                let kind = &self.kind;
+                let mut perm = std::mem::take(&mut self.perm);
+                counting_sort(&idx, &mut perm, 3, |&i| {
+                    usize::from(kind[i as usize].to_u8())
+                });
+                self.apply_permutation(perm);
+            }
             self.take_reference_positions();
             return;
         }
         self.reordered = false;
-        self.rebuilds_since_sort = 0;
+        self.rebuilds_to_sort = RESORT_EVERY - 1;
         let g = self.grid(geom);
         let (_, ny, nz, ..) = g;
         // Mobile grains first, then the frozen, then the rigid ones, each group in cell order:
@@ -2064,6 +2107,14 @@ impl Domain {
         let mut perm = std::mem::take(&mut self.perm);
         perm.clear();
         perm.extend(keys.iter().map(|k| k.2));
+        self.apply_permutation(perm);
+        self.take_reference_positions();
+    }
+
+    /// Reorders the owned grains: grain k becomes the grain at `perm[k]`.
+    fn apply_permutation(&mut self, perm: Vec<u32>) {
+        let n = self.n_owned;
+        debug_assert_eq!(perm.len(), n);
         permute(&mut self.id, &perm);
         permute(&mut self.kind, &perm);
         permute(&mut self.rad, &perm);
@@ -2075,7 +2126,6 @@ impl Domain {
         permute(&mut self.ft, &perm);
         self.perm = perm;
         self.n_mobile = self.kind[..n].partition_point(|&k| k == Kind::Mobile);
-        self.take_reference_positions();
     }
 
     /// The positions now as the reference of the displacements (`pos0`, `frozen_z`) and of the
