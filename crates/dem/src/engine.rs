@@ -2543,6 +2543,8 @@ impl Domain {
             let [a, b] = self.pair_ab[k];
             let t = |l: u32| self.owned_index(l as usize).map_or(NONE, |o| o as u32);
             let tgt = [t(a), t(b)];
+            // No pair names a periodic image of an owned grain (their states are not kept).
+            debug_assert!([a, b].iter().zip(tgt).all(|(&l, t)| t == NONE || t == l));
             self.pair_tgt.push(tgt);
             let (a, b) = (a as usize, b as usize);
             let (ra, rb) = (self.rad[a], self.rad[b]);
