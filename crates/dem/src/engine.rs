@@ -22,10 +22,10 @@
 //! unpack, forces (and, unless the step is the run's last, the mobile grains' first half kick
 //! and drift of the next step, see `FinishStep::drift_next`) → barrier → every thread adds up
 //! the slabs' exact wall-force sums and kicks its copy of the rigid body. Per step there are
-//! two barriers and no allocation; every member advances an
-//! identical copy of the shared state (`StepState`). At each rebuild the slab boundaries move
-//! towards equal working times of the members (`engine/slabs.rs`): the decomposition follows
-//! the machine's timing, which is harmless because nothing above depends on it.
+//! two barriers and no allocation; every member advances an identical copy of the shared
+//! state (`StepState`). At each rebuild the slab boundaries move towards equal working times
+//! of the members (`engine/slabs.rs`): the decomposition follows the machine's timing, which
+//! is harmless because nothing above depends on it.
 
 use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
 use std::sync::{Arc, Mutex, RwLock};
