@@ -262,7 +262,7 @@ struct Domain {
     cell_items: Vec<u32>,
     cell_of: Vec<u32>,
     cell_pos: Vec<[f64; 4]>,
-    cell_rank: Vec<u64>,
+    cell_rank: Vec<f64>,
     perm: Vec<u32>,
     // candidates of a rebuild (local indices, spring) and their sort keys, (lower id, higher
     // id) with the candidate's index, one list for the pairs touching now and one for the others
@@ -2270,11 +2270,10 @@ impl Domain {
             L::splat(pi[2]) - qz,
         ];
         let rc = L::splat(ri) + qr + L::splat(geom.skin);
-        let near = lanes::dot(d, d).lt(rc * rc).bits();
-        let rank = (0..4).fold(0, |b, l| {
-            b | (u32::from(self.cell_rank[k0 + l] > u64::from(idi)) << l)
-        });
-        near & rank
+        let near = lanes::dot(d, d).lt(rc * rc);
+        let ranks: [f64; 4] = std::array::from_fn(|l| self.cell_rank[k0 + l]);
+        near.and(L::from_array(ranks).gt(L::splat(f64::from(idi))))
+            .bits()
     }
 
     /// Whether a foreign mobile ghost at `pi` with radius `ri` takes candidate `k`: this slab's
@@ -2332,8 +2331,9 @@ impl Domain {
         // Cell-ordered copies of what the search reads, so that the candidates in a column of
         // three cells (z is the fastest cell index) are one contiguous run: position and
         // radius, and the rank that decides whether an owned mobile searcher i takes the pair:
-        // wall grains and foreign ghosts always (u64::MAX), this slab's mobile grains and images
-        // when id_i < id_j (each mobile pair once; i's own images have id_j = id_i).
+        // wall grains and foreign ghosts always (+∞), this slab's mobile grains and images
+        // when id_i < id_j (each mobile pair once; i's own images have id_j = id_i). Ranks are
+        // doubles (ids below 2³² are exact), compared four at a time with the distances.
         self.cell_pos.clear();
         self.cell_rank.clear();
         for k in 0..nl {
@@ -2342,17 +2342,17 @@ impl Domain {
             self.cell_pos.push([p[0], p[1], p[2], self.rad[j]]);
             let foreign = j >= self.n_owned && self.image_of[j - self.n_owned] == NONE;
             let rank = if foreign || self.kind[j] != Kind::Mobile {
-                u64::MAX
+                f64::INFINITY
             } else {
-                u64::from(self.id[j])
+                f64::from(self.id[j])
             };
             self.cell_rank.push(rank);
         }
         // Three rows past the end, so that the search can read candidates four at a time:
-        // at infinity, and with rank 0, they are never taken.
+        // at infinity, and with rank −1, they are never taken.
         for _ in 0..3 {
             self.cell_pos.push([f64::INFINITY; 4]);
-            self.cell_rank.push(0);
+            self.cell_rank.push(-1.0);
         }
         // Run starts of the history by owner id (it is sorted by owner): one linear pass.
         let n_ids = self.hist.last().map_or(0, |h| h.owner as usize + 1);
@@ -2423,7 +2423,7 @@ impl Domain {
                             !owned_i
                                 || (0..4).filter(|&l| valid >> l & 1 != 0).all(|l| {
                                     let k = k0 + l;
-                                    let scalar = self.cell_rank[k] > u64::from(idi)
+                                    let scalar = self.cell_rank[k] > f64::from(idi)
                                         && self.within_reach(k, pi, ri, geom);
                                     scalar == (takes >> l & 1 != 0)
                                 }),
