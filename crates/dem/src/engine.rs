@@ -253,8 +253,6 @@ struct Domain {
     chunks_passed_over: u64,
     // rebuild scratch
     hist: Vec<HistoryEntry>,
-    // the entries of `hist` in order since `save_history` (immigrants append after them)
-    hist_saved: usize,
     // where each owner id's run of `hist` starts (index id), and one past the last owner
     hist_start: Vec<u32>,
     hist_sorted: Vec<HistoryEntry>,
@@ -1917,7 +1915,6 @@ impl Domain {
         }
         std::mem::swap(&mut self.hist, sorted);
         self.hist.dedup_by_key(|h| (h.owner, h.partner));
-        self.hist_saved = self.hist.len();
     }
 
     /// Wraps owned positions into the box and sends the grains that left the slab, with their
@@ -1982,37 +1979,15 @@ impl Domain {
         }
     }
 
-    /// Restores the (owner, partner) order of the history after immigration: the entries
-    /// saved here are in order already (`save_history`), so only the immigrants' entries,
-    /// appended after them, are sorted, and the two runs merged (a sort of the whole was 5–9%
-    /// of a rebuild on two slabs). Each immigrant brings the entries of its own id, which no
-    /// saved entry has, so every key is unique.
+    /// Restores the (owner, partner) order of the history after immigration. The entries
+    /// saved here are in order already (`save_history`) and the immigrants' are appended after
+    /// them: the standard stable sort finds that long sorted run, sorts the short tail and
+    /// merges the two in linear time (an unstable sort of the whole was 5–9% of a rebuild on
+    /// two slabs). Each immigrant brings the entries of its own id, which no saved entry has,
+    /// so every key is unique and stability changes nothing.
     fn sort_history(&mut self) {
-        let key = |h: &HistoryEntry| (h.owner, h.partner);
-        let saved = self.hist_saved.min(self.hist.len());
-        if saved == self.hist.len() {
-            return;
-        }
-        self.hist[saved..].sort_unstable_by_key(key);
-        let (old, new) = self.hist.split_at(saved);
-        let merged = &mut self.hist_sorted;
-        merged.clear();
-        merged.reserve(old.len() + new.len());
-        let (mut i, mut j) = (0, 0);
-        while i < old.len() && j < new.len() {
-            if key(&new[j]) < key(&old[i]) {
-                merged.push(new[j]);
-                j += 1;
-            } else {
-                merged.push(old[i]);
-                i += 1;
-            }
-        }
-        merged.extend_from_slice(&old[i..]);
-        merged.extend_from_slice(&new[j..]);
-        std::mem::swap(&mut self.hist, merged);
-        self.hist.dedup_by_key(|h| key(h));
-        debug_assert!(self.hist.is_sorted_by_key(key));
+        self.hist.sort_by_key(|h| (h.owner, h.partner));
+        self.hist.dedup_by_key(|h| (h.owner, h.partner));
     }
 
     /// Cell grid of the slab including its halo: cell size ≥ halo width, periodic in y.
@@ -2937,32 +2912,13 @@ mod tests {
     /// flow that the bound's affine term covers; and it does pass over chunks.
     #[test]
     fn passing_over_apart_chunks_changes_no_bit() {
-        let base = crate::shear::ShearConfig {
-            cell_x_d: 9.0,
-            cell_y_d: 5.0,
-            height_d: 3.0,
-            ..crate::shear::ShearConfig::default()
-        };
-        let pack = crate::shear::compact(&base).unwrap();
+        let (cfg0, ps, rigid) = crate::shear::sheared_small_cell();
         let run = |threads: usize, pass_over: bool| {
             let cfg = EngineConfig {
-                box_x: pack.box_xy[0],
-                box_y: pack.box_xy[1],
-                dt: pack.dt,
                 threads,
-                ..EngineConfig::default()
+                ..cfg0.clone()
             };
-            let mut ps = pack.particles.clone();
-            for p in ps.iter_mut().filter(|p| p.kind == Kind::Mobile) {
-                p.vel = [0.2 * (p.pos[2] / 5e-3), 0.01 * (p.pos[0] * 1e3).sin(), 0.0];
-            }
-            let rigid = RigidBody {
-                mass: pack.wall_mass,
-                velocity: [0.2, 0.0, 0.0],
-                free: [false, false, true],
-                external_force: [0.0, 0.0, -1000.0 * pack.box_xy[0] * pack.box_xy[1]],
-                max_speed: None,
-            };
+            let ps = ps.clone();
             let friction = crate::contact::ConstantFriction(0.5);
             let mut eng = Engine::new(cfg, friction, ps, Some(rigid)).unwrap();
             eng.set_reference_shear(40.0, 0.0).unwrap();

@@ -1,6 +1,4 @@
 //! Bitwise-identical trajectories for 1, 2 and 3 threads (issue 5, item 6).
-mod common;
-use common::sheared_small_cell;
 use sweep_dem::shear::*;
 use sweep_dem::*;
 

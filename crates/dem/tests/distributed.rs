@@ -4,8 +4,7 @@
 //! migrating with its grains.
 use std::sync::Arc;
 
-mod common;
-use common::sheared_small_cell;
+use sweep_dem::shear::sheared_small_cell;
 
 use sweep_dem::exchange::{Exchange, ThreadExchange};
 use sweep_dem::*;
