@@ -9,7 +9,11 @@ docs/dem/team-phases-2026-12-13.txt:
     env NOBAL=1 target/release/examples/bench_shear 2 0.5  # boundaries fixed at L/2
 
 Each run prints, per thread, the milliseconds spent in unpack, pair loop, finish
-(with the next step's drift of the mobile grains), drift + pack, rebuild and wall sums, and the waits at each barrier (p50/p90/p99).
+(with the next step's drift of the mobile grains), pack (the next step's ghost
+states, packed after finish), rebuild, and wall sums with the wall drift after the
+step's barrier, and the waits at each barrier (p50/p90/p99): `states` (a run's
+first step only), `step` (the one barrier of every step), `migrants` and `ghosts`
+(rebuilds).
 """
 # Applies per-phase and per-barrier timing to a copy of the repo (not for committing).
 import sys
@@ -33,7 +37,7 @@ thread_local! { pub static PH: std::cell::RefCell<[u64; 6]> = const { std::cell:
 pub static PHALL: std::sync::Mutex<Vec<[u64; 6]>> = std::sync::Mutex::new(Vec::new());
 pub static ALL: std::sync::Mutex<Vec<Vec<u64>>> = std::sync::Mutex::new(Vec::new());
 pub fn collect(t: usize) { PH.with(|p| { let mut a = PHALL.lock().unwrap(); while a.len() <= t { a.push([0; 6]); } let mut p = p.borrow_mut(); for i in 0..6 { a[t][i] += p[i]; p[i] = 0; } }); WAITS.with(|w| { let mut a = ALL.lock().unwrap(); while a.len() <= t { a.push(Vec::new()); } a[t].extend(w.borrow_mut().drain(..)); }); }
-pub fn dump_all() { for (t, p) in PHALL.lock().unwrap().iter().enumerate() { eprintln!("thread {t} phases ms: unpack {:.1} pairs {:.1} finish {:.1} drift+pack {:.1} rebuild {:.1} wallsums {:.1}", p[0] as f64*1e-6, p[1] as f64*1e-6, p[2] as f64*1e-6, p[3] as f64*1e-6, p[4] as f64*1e-6, p[5] as f64*1e-6); } let a = ALL.lock().unwrap(); for (t, v) in a.iter().enumerate() { for site in 0..4u64 { let w: Vec<u64> = v.iter().filter(|&&x| x % 4 == site).map(|&x| x / 4).collect(); dump_waits(&format!("thread {t} barrier {}", ["states","forces","migrants","ghosts"][site as usize]), w); } } }
+pub fn dump_all() { for (t, p) in PHALL.lock().unwrap().iter().enumerate() { eprintln!("thread {t} phases ms: unpack {:.1} pairs {:.1} finish {:.1} pack {:.1} rebuild {:.1} wallsums+walldrift {:.1}", p[0] as f64*1e-6, p[1] as f64*1e-6, p[2] as f64*1e-6, p[3] as f64*1e-6, p[4] as f64*1e-6, p[5] as f64*1e-6); } let a = ALL.lock().unwrap(); for (t, v) in a.iter().enumerate() { for site in 0..4u64 { let w: Vec<u64> = v.iter().filter(|&&x| x % 4 == site).map(|&x| x / 4).collect(); dump_waits(&format!("thread {t} barrier {}", ["states","step","migrants","ghosts"][site as usize]), w); } } }
 pub fn dump_waits(tag: &str, v: Vec<u64>) {
         if v.is_empty() { return; }
         let n = v.len();
@@ -53,32 +57,36 @@ rep("""                ctx.member(&mut mine, &mut st, phase)
             }));""","""                ctx.member(&mut mine, &mut st, phase)
             }));
             crate::team::collect(t);""")
-for name,site in [("sync_states",0),("sync_forces",1),("sync_migrants",2),("sync_ghosts",3)]:
+for name,site in [("sync_migrants",2),("sync_ghosts",3)]:
     old=f"    fn {name}(&self, mine: &[(usize, &mut Domain)], pace: &mut Pace) -> bool {{\n"
     rep(old, old+f"        crate::team::SITE.with(|c| c.set({site}));\n")
+for name,site in [("sync_states",0),("sync_step",1)]:
+    old=f"    fn {name}(\n"
+    i=s.index(old); j=s.index(") -> bool {\n", i)+len(") -> bool {\n")
+    s=s[:j]+f"        crate::team::SITE.with(|c| c.set({site}));\n"+s[j:]
 rep("        st.slabs.rebalance(&busy);\n","        if std::env::var_os(\"NOBAL\").is_none() { st.slabs.rebalance(&busy); }\n")
 rep("""            if unpack {
-                d.unpack(*k, self.outboxes, c.dt, rv);
+                d.unpack(*k, self.outboxes, par, c.dt, rv);
             }
             d.pair_forces(""","""            let t0 = std::time::Instant::now();
             if unpack {
-                d.unpack(*k, self.outboxes, c.dt, rv);
+                d.unpack(*k, self.outboxes, par, c.dt, rv);
             }
             let t1 = std::time::Instant::now();
             d.pair_forces(""")
-rep("""            let walls = d.finish(FinishStep {""","""            let t2 = std::time::Instant::now();
-            let walls = d.finish(FinishStep {""")
+rep("""            let (walls, m_mobile) = d.finish(FinishStep {""","""            let t2 = std::time::Instant::now();
+            let (walls, m_mobile) = d.finish(FinishStep {""")
 rep("""                drift_next,
             });""","""                drift_next,
             });
             let t3 = std::time::Instant::now();
             crate::team::PH.with(|p| { let mut p = p.borrow_mut(); p[0] += (t1-t0).as_nanos() as u64; p[1] += (t2-t1).as_nanos() as u64; p[2] += (t3-t2).as_nanos() as u64; });""")
-rep("""            for (k, d) in mine.iter_mut() {
-                let m = d.drift(dt, rv, st.ref_strain, st.ref_z0);""","""            let t0 = std::time::Instant::now();
-            for (k, d) in mine.iter_mut() {
-                let m = d.drift(dt, rv, st.ref_strain, st.ref_z0);""")
-rep("""            if !self.sync_states(mine, &mut pace) {""","""            crate::team::PH.with(|p| p.borrow_mut()[3] += t0.elapsed().as_nanos() as u64);
-            if !self.sync_states(mine, &mut pace) {""")
+rep("""                let m = max_plain(m_mobile, d.frozen_disp2(ref_strain, z0));""","""                let t0 = std::time::Instant::now();
+                let m = max_plain(m_mobile, d.frozen_disp2(ref_strain, z0));""")
+rep("""                self.busy[*k][next].store(pace.busy_ns().to_bits(), Ordering::Relaxed);
+            }""","""                self.busy[*k][next].store(pace.busy_ns().to_bits(), Ordering::Relaxed);
+                crate::team::PH.with(|p| p.borrow_mut()[3] += t0.elapsed().as_nanos() as u64);
+            }""")
 rep("""                if !self.rebuild(mine, st, &mut pace) {
                     return;
                 }
@@ -89,10 +97,17 @@ rep("""                if !self.rebuild(mine, st, &mut pace) {
                 crate::team::PH.with(|p| p.borrow_mut()[4] += t0.elapsed().as_nanos() as u64);
             }""")
 rep("""            self.wall_sums(st);
-            half_kick(&mut st.rigid, st.rigid_force, dt);""","""            let t0 = std::time::Instant::now();
+            half_kick(&mut st.rigid, st.rigid_force, dt);""","""            let tw = std::time::Instant::now();
             self.wall_sums(st);
-            crate::team::PH.with(|p| p.borrow_mut()[5] += t0.elapsed().as_nanos() as u64);
             half_kick(&mut st.rigid, st.rigid_force, dt);""")
+rep("""                for (_, d) in mine.iter_mut() {
+                    d.drift_walls(dt, rv);
+                }
+            }""","""                for (_, d) in mine.iter_mut() {
+                    d.drift_walls(dt, rv);
+                }
+            }
+            crate::team::PH.with(|p| p.borrow_mut()[5] += tw.elapsed().as_nanos() as u64);""")
 open(p,'w').write(s)
 p=root+'/crates/dem/src/lib.rs'
 s=open(p).read()

@@ -17,15 +17,21 @@
 //!
 //! # Threads
 //! One `run` is one parallel region: a team of threads (thread t owns slabs t, t + team, …)
-//! steps in lockstep, separated by spinning barriers (`team.rs`): drift and pack the ghost
-//! states → barrier → (rebuild: migrate → barrier → sort, select ghosts → barrier → lists)
-//! unpack, forces (and, unless the step is the run's last, the mobile grains' first half kick
-//! and drift of the next step, see `FinishStep::drift_next`) → barrier → every thread adds up
-//! the slabs' exact wall-force sums and kicks its copy of the rigid body. Per step there are
-//! two barriers and no allocation; every member advances an identical copy of the shared
-//! state (`StepState`). At each rebuild the slab boundaries move towards equal working times
-//! of the members (`engine/slabs.rs`): the decomposition follows the machine's timing, which
-//! is harmless because nothing above depends on it.
+//! steps in lockstep, meeting at spinning barriers (`team.rs`). A step meets once, at its end:
+//! (rebuild: migrate → barrier → sort, select ghosts → barrier → lists) unpack the ghost
+//! states, forces, second half kick and, unless the step is the run's last, the mobile grains'
+//! first half kick and drift of the next step (`FinishStep::drift_next`), whose ghost states
+//! and displacement maximum are packed then → barrier → every thread adds up the slabs' exact
+//! wall-force sums, kicks its copy of the rigid body, drifts its rigid grains and bounds their
+//! displacement from the body's (`StepState::rigid_disp2`), which decides the next rebuild
+//! without a second meeting. (A run's first step drifts every grain and meets once more
+//! before its forces.) The quantities written before a barrier and read after it are kept by
+//! the parity of their step, so that a member already packing the next step never overwrites
+//! what a slower one is still reading. Per step there is one barrier and no allocation; every
+//! member advances an identical copy of the shared state (`StepState`). At each rebuild the
+//! slab boundaries move towards equal working times of the members (`engine/slabs.rs`): the
+//! decomposition follows the machine's timing, which is harmless because nothing above
+//! depends on it.
 
 use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
 use std::sync::{Arc, Mutex, RwLock};
@@ -223,9 +229,8 @@ struct Domain {
     // lowest and highest z of the owned frozen grains at the last rebuild (None: not known,
     // after the grains changed since), see `drift`
     frozen_z: Option<[f64; 2]>,
-    // Some when `finish` already gave the mobile grains the next step's first half kick and
-    // drift (see `FinishStep::drift_next`)
-    predrift: Option<Predrift>,
+    // lowest and highest z of the owned rigid grains at the last rebuild (+∞, −∞ if none)
+    rigid_z: [f64; 2],
     // owned grains 0..n_mobile are the mobile ones (see `mobile_run`)
     n_mobile: usize,
     // grains arrived or left since the last reordering, and the rebuilds before the next
@@ -338,13 +343,19 @@ pub struct Engine<F: ContactFriction> {
     outboxes: Vec<Outbox>,
     /// Per source slab, per destination slab: the grains that changed owner at a rebuild.
     migrants: Vec<Mutex<Vec<Vec<Migrant>>>>,
-    /// Per slab: largest squared (non-affine) displacement since the last rebuild, as f64 bits.
-    max_disp: Vec<AtomicU64>,
-    /// Per slab: its member's working time since the last rebalance (ns, f64 bits).
-    busy: Vec<AtomicU64>,
-    /// Per slab: the exact sums of the contact forces on its rigid and on its frozen wall
-    /// grains (`wall_sum.rs`), added up by every member.
-    wall_partials: Vec<WallSlot>,
+    /// Per slab, by the parity of the step: largest squared (non-affine) displacement of its
+    /// mobile and frozen grains since the last rebuild, as f64 bits (the rigid grains' is
+    /// bounded from the body's motion, `StepState::rigid_disp2`).
+    max_disp: Vec<[AtomicU64; 2]>,
+    /// Per slab, by the parity of the step: its member's working time since the last
+    /// rebalance (ns, f64 bits).
+    busy: Vec<[AtomicU64; 2]>,
+    /// Per slab, by the parity of the step: the exact sums of the contact forces on its rigid
+    /// and on its frozen wall grains (`wall_sum.rs`), added up by every member.
+    wall_partials: Vec<[WallSlot; 2]>,
+    /// Per slab: the lowest and highest height of its rigid grains at the last rebuild (f64
+    /// bits), for the rigid grains' displacement bound.
+    rigid_heights: Vec<[AtomicU64; 2]>,
     any_error: AtomicBool,
     pool: Option<rayon::ThreadPool>,
     /// Threads that step the slabs: thread t owns slabs t, t + team, …
@@ -378,6 +389,15 @@ struct StepState {
     ref_z0: f64,
     /// ∫ γ̇ dt since the last rebuild.
     ref_strain: f64,
+    /// Steps since the last rebuild.
+    ref_steps: u64,
+    /// The rigid body's displacement since the last rebuild (m): the sum of its drifts
+    /// dt v, and the sum of their absolute values (|x| + |y| + |z|), for the rounding bound.
+    rigid_shift: [f64; 3],
+    rigid_travel: f64,
+    /// The lowest and highest height of all rigid grains at the last rebuild (m; +∞, −∞ when
+    /// there are none).
+    rigid_z: [f64; 2],
     /// The most two grains of a listed pair can have approached each other since the last
     /// rebuild (m), a running maximum of `approach_bound` (see `forces`).
     approach_bound: f64,
@@ -598,9 +618,10 @@ impl<F: ContactFriction> Engine<F> {
             migrants: (0..n_dom)
                 .map(|_| Mutex::new(vec![Vec::new(); n_dom]))
                 .collect(),
-            max_disp: (0..n_dom).map(|_| AtomicU64::new(0)).collect(),
-            busy: (0..n_dom).map(|_| AtomicU64::new(0)).collect(),
-            wall_partials: (0..n_dom).map(|_| WallSlot::default()).collect(),
+            max_disp: (0..n_dom).map(|_| Default::default()).collect(),
+            busy: (0..n_dom).map(|_| Default::default()).collect(),
+            wall_partials: (0..n_dom).map(|_| Default::default()).collect(),
+            rigid_heights: (0..n_dom).map(|_| Default::default()).collect(),
             any_error: AtomicBool::new(false),
             domains,
             pool,
@@ -621,6 +642,10 @@ impl<F: ContactFriction> Engine<F> {
                 ref_rate: 0.0,
                 ref_z0: 0.0,
                 ref_strain: 0.0,
+                ref_steps: 0,
+                rigid_shift: [0.0; 3],
+                rigid_travel: 0.0,
+                rigid_z: [f64::INFINITY, f64::NEG_INFINITY],
                 approach_bound: 0.0,
                 pass_over_apart: true,
                 slabs,
@@ -700,6 +725,7 @@ impl<F: ContactFriction> Engine<F> {
             max_disp: &self.max_disp,
             busy: &self.busy,
             wall_partials: &self.wall_partials,
+            rigid_heights: &self.rigid_heights,
             any_error: &self.any_error,
             barrier: &barrier,
             exchange: self.exchange.as_deref(),
@@ -1043,9 +1069,10 @@ struct TeamCtx<'a, F: ContactFriction> {
     geom: Geom,
     outboxes: &'a [Outbox],
     migrants: &'a [Mutex<Vec<Vec<Migrant>>>],
-    max_disp: &'a [AtomicU64],
-    busy: &'a [AtomicU64],
-    wall_partials: &'a [WallSlot],
+    max_disp: &'a [[AtomicU64; 2]],
+    busy: &'a [[AtomicU64; 2]],
+    wall_partials: &'a [[WallSlot; 2]],
+    rigid_heights: &'a [[AtomicU64; 2]],
     any_error: &'a AtomicBool,
     barrier: &'a SpinBarrier,
     exchange: Option<&'a dyn Exchange>,
@@ -1062,10 +1089,25 @@ fn lock<T>(m: &Mutex<T>) -> std::sync::MutexGuard<'_, T> {
 /// with a mutex they queued on the same outboxes in the same order — the loser slept in the
 /// kernel (tens of µs under a hypervisor), arrived last at the next barrier and so lost again,
 /// a 15% imbalance of a 2-thread step that lasted whole runs (`docs/dem.md`, "Performance").
-/// Aligned to its own cache lines so that taking one lock does not evict its neighbour's.
+/// Each lock in its own cache lines, so that taking one does not evict its neighbour's.
+///
+/// The per-step states are kept apart from the lists, by the parity of the step they belong
+/// to: a member packs the next step's states at the end of a step, while a slower member may
+/// still be reading this step's (each is read after the barrier that ends the step before it,
+/// and overwritten only after the barrier that ends the step after it).
+#[derive(Default)]
+struct Outbox {
+    /// The send lists, rewritten at rebuilds.
+    lists: Padded<RwLock<Vec<SendList>>>,
+    /// The mobile grains' states of every list with `n_states > 0`, one after the other in the
+    /// lists' order, for the steps of parity 0 and 1.
+    states: [Padded<RwLock<Vec<GhostState>>>; 2],
+}
+
+/// A value in cache lines of its own.
 #[derive(Default)]
 #[repr(align(128))]
-struct Outbox(RwLock<Vec<SendList>>);
+struct Padded<T>(T);
 
 /// One slab's wall-force partial sums ([rigid, frozen] as 2 × 6 integer words): written by its
 /// member after the forces, read by every member after the barrier. Own cache lines, as
@@ -1101,17 +1143,44 @@ impl WallSlot {
 
 impl Outbox {
     fn read(&self) -> std::sync::RwLockReadGuard<'_, Vec<SendList>> {
-        // Poisoned: a member panicked; the panic is re-raised by `advance`.
-        self.0.read().unwrap_or_else(|e| e.into_inner())
+        read_lock(&self.lists.0)
     }
     fn write(&self) -> std::sync::RwLockWriteGuard<'_, Vec<SendList>> {
-        self.0.write().unwrap_or_else(|e| e.into_inner())
+        write_lock(&self.lists.0)
     }
+    fn read_states(&self, parity: usize) -> std::sync::RwLockReadGuard<'_, Vec<GhostState>> {
+        read_lock(&self.states[parity].0)
+    }
+    fn write_states(&self, parity: usize) -> std::sync::RwLockWriteGuard<'_, Vec<GhostState>> {
+        write_lock(&self.states[parity].0)
+    }
+}
+
+fn read_lock<T>(l: &RwLock<T>) -> std::sync::RwLockReadGuard<'_, T> {
+    // Poisoned: a member panicked; the panic is re-raised by `advance`.
+    l.read().unwrap_or_else(|e| e.into_inner())
+}
+
+fn write_lock<T>(l: &RwLock<T>) -> std::sync::RwLockWriteGuard<'_, T> {
+    l.write().unwrap_or_else(|e| e.into_inner())
+}
+
+/// The slot of the quantities that belong to `step`: the step's parity (see [`Outbox`]).
+fn parity(step: u64) -> usize {
+    (step % 2) as usize
 }
 
 impl<F: ContactFriction> TeamCtx<'_, F> {
     /// One member's part of a run: its slabs through every phase, in lockstep with the others.
     /// Returns early (with the barrier aborted or an error flagged) when the run must stop.
+    ///
+    /// A step meets the other members once, at its end (`sync_step`): by then each slab has
+    /// computed its forces, kicked its mobile grains and, unless the run ends, drifted them for
+    /// the next step and packed their ghost states and displacement maximum. After the meeting
+    /// every member adds up the wall forces, kicks its copy of the rigid body, drifts its rigid
+    /// grains, bounds their displacement from the body's (`StepState::rigid_disp2`) and so
+    /// knows, like every other member, whether the next step rebuilds. Only the run's first
+    /// step meets once more, after the drift of all the grains (`sync_states`).
     fn member(&self, mine: &mut [(usize, &mut Domain)], st: &mut StepState, phase: Phase) {
         let dt = self.cfg.dt;
         // Each member steps exactly one slab (threads: team = slabs; ranks: one slab each),
@@ -1123,33 +1192,37 @@ impl<F: ContactFriction> TeamCtx<'_, F> {
                 if !self.rebuild(mine, st, &mut pace) {
                     return;
                 }
-                self.forces(mine, st, false, false, true, None);
-                if self.sync_forces(mine, &mut pace) && !self.any_error.load(Ordering::Acquire) {
+                self.forces(mine, st, &pace, false, false, true, None);
+                if self.sync_step(mine, st, &mut pace, false)
+                    && !self.any_error.load(Ordering::Acquire)
+                {
                     self.wall_sums(st);
                 }
                 return;
             }
             Phase::Steps(n) => n,
         };
+        let rv = open_step(st, dt);
+        let par = parity(st.step);
+        for (k, d) in mine.iter_mut() {
+            let m = d.drift(dt, rv, st.ref_strain, st.ref_z0);
+            d.pack(
+                &self.outboxes[*k].read(),
+                &mut self.outboxes[*k].write_states(par),
+            );
+            self.max_disp[*k][par].store(m.to_bits(), Ordering::Relaxed);
+            self.busy[*k][par].store(pace.busy_ns().to_bits(), Ordering::Relaxed);
+        }
+        if !self.sync_states(mine, st, &mut pace) {
+            return;
+        }
         for s in 0..n_steps {
-            // Rigid body: first half kick with the force of the previous step.
-            let rv = half_kick(&mut st.rigid, st.rigid_force, dt);
-            st.step += 1;
-            st.ref_strain += st.ref_rate * dt;
-            for (k, d) in mine.iter_mut() {
-                let m = d.drift(dt, rv, st.ref_strain, st.ref_z0);
-                d.pack(*k, &mut self.outboxes[*k].write());
-                self.max_disp[*k].store(m.to_bits(), Ordering::Relaxed);
-                self.busy[*k].store(pace.busy_ns().to_bits(), Ordering::Relaxed);
-            }
-            if !self.sync_states(mine, &mut pace) {
-                return;
-            }
+            let par = parity(st.step);
             let m2 = self
                 .max_disp
                 .iter()
-                .map(|b| f64::from_bits(b.load(Ordering::Relaxed)))
-                .fold(0.0, f64::max);
+                .map(|b| f64::from_bits(b[par].load(Ordering::Relaxed)))
+                .fold(st.rigid_disp2(&self.geom), f64::max);
             let rebuild = st.force_rebuild || self.geom.must_rebuild(m2, st.ref_strain);
             if !rebuild {
                 // A running maximum: a pair passed over now has not touched since the rebuild
@@ -1169,8 +1242,9 @@ impl<F: ContactFriction> TeamCtx<'_, F> {
             // before it drift their mobile grains for the next step in `finish`.
             let last = s + 1 == n_steps;
             let drift_next = (!last).then_some((st.ref_strain + st.ref_rate * dt, st.ref_z0));
-            self.forces(mine, st, !rebuild, true, last, drift_next);
-            if !self.sync_forces(mine, &mut pace) || self.any_error.load(Ordering::Acquire) {
+            self.forces(mine, st, &pace, !rebuild, true, last, drift_next);
+            if !self.sync_step(mine, st, &mut pace, !last) || self.any_error.load(Ordering::Acquire)
+            {
                 return;
             }
             self.wall_sums(st);
@@ -1188,6 +1262,12 @@ impl<F: ContactFriction> TeamCtx<'_, F> {
                 s[2] + st.frozen_force[2],
             ];
             st.sum_steps += 1;
+            if !last {
+                let rv = open_step(st, dt);
+                for (_, d) in mine.iter_mut() {
+                    d.drift_walls(dt, rv);
+                }
+            }
         }
     }
 
@@ -1203,13 +1283,17 @@ impl<F: ContactFriction> TeamCtx<'_, F> {
     ) -> bool {
         st.rebuilds += 1;
         st.ref_strain = 0.0;
+        st.ref_steps = 0;
+        st.rigid_shift = [0.0; 3];
+        st.rigid_travel = 0.0;
         st.approach_bound = 0.0;
-        // Every member reads the same busy times (published before the barrier that led
+        // Every member reads the same busy times (published before the meeting that led
         // here), so every member moves the boundaries the same way.
+        let par = parity(st.step);
         let busy: Vec<f64> = self
             .busy
             .iter()
-            .map(|b| f64::from_bits(b.load(Ordering::Relaxed)))
+            .map(|b| f64::from_bits(b[par].load(Ordering::Relaxed)))
             .collect();
         if !st.hold_bounds {
             st.slabs.rebalance(&busy);
@@ -1233,11 +1317,21 @@ impl<F: ContactFriction> TeamCtx<'_, F> {
             }
             d.sort_history();
             d.spatial_sort(geom);
-            d.select_ghosts(*k, geom, &st.slabs, &mut self.outboxes[*k].write());
+            d.select_ghosts(*k, geom, &st.slabs, &self.outboxes[*k]);
+            for (slot, z) in self.rigid_heights[*k].iter().zip(d.rigid_z) {
+                slot.store(z.to_bits(), Ordering::Relaxed);
+            }
         }
         if !self.sync_ghosts(mine, pace) {
             return false;
         }
+        st.rigid_z =
+            self.rigid_heights
+                .iter()
+                .fold([f64::INFINITY, f64::NEG_INFINITY], |[lo, hi], slot| {
+                    let [a, b] = [0, 1].map(|e| f64::from_bits(slot[e].load(Ordering::Relaxed)));
+                    [lo.min(a), hi.max(b)]
+                });
         for (k, d) in mine.iter_mut() {
             d.receive_ghosts(*k, self.outboxes);
             d.build_pairs(geom);
@@ -1246,11 +1340,14 @@ impl<F: ContactFriction> TeamCtx<'_, F> {
     }
 
     /// Ghost states (unless the rebuild just sent them), pair forces, body forces and the
-    /// second half kick; publishes the wall grains' forces by id.
+    /// second half kick; publishes the wall grains' forces by id and, when the run goes on,
+    /// the next step's ghost states and displacement maximum (see `member`).
+    #[allow(clippy::too_many_arguments)]
     fn forces(
         &self,
         mine: &mut [(usize, &mut Domain)],
         st: &StepState,
+        pace: &Pace,
         unpack: bool,
         kick: bool,
         record: bool,
@@ -1258,9 +1355,10 @@ impl<F: ContactFriction> TeamCtx<'_, F> {
     ) {
         let rv = st.rigid.map(|r| r.velocity).unwrap_or([0.0; 3]);
         let c = self.cfg;
+        let par = parity(st.step);
         for (k, d) in mine.iter_mut() {
             if unpack {
-                d.unpack(*k, self.outboxes, c.dt, rv);
+                d.unpack(*k, self.outboxes, par, c.dt, rv);
             }
             d.pair_forces(
                 &self.law,
@@ -1276,7 +1374,7 @@ impl<F: ContactFriction> TeamCtx<'_, F> {
                     f64::INFINITY
                 },
             );
-            let walls = d.finish(FinishStep {
+            let (walls, m_mobile) = d.finish(FinishStep {
                 gravity: c.gravity,
                 drag: c.drag,
                 dt: c.dt,
@@ -1285,65 +1383,90 @@ impl<F: ContactFriction> TeamCtx<'_, F> {
                 rigid_v: rv,
                 drift_next,
             });
-            self.wall_partials[*k].store(walls);
+            self.wall_partials[*k][par].store(walls);
+            if let Some((ref_strain, z0)) = drift_next {
+                let next = 1 - par;
+                let m = max_plain(m_mobile, d.frozen_disp2(ref_strain, z0));
+                let ob = &self.outboxes[*k];
+                d.pack(&ob.read(), &mut ob.write_states(next));
+                self.max_disp[*k][next].store(m.to_bits(), Ordering::Relaxed);
+                self.busy[*k][next].store(pace.busy_ns().to_bits(), Ordering::Relaxed);
+            }
             if d.err.is_some() {
                 self.any_error.store(true, Ordering::Release);
             }
         }
     }
 
-    /// After the drift: the ghost states and the displacement maxima of every slab are visible
-    /// to every member (a barrier; across ranks, an all-to-all).
-    fn sync_states(&self, mine: &[(usize, &mut Domain)], pace: &mut Pace) -> bool {
+    /// After the drift of a run's first step: the ghost states and the displacement maxima of
+    /// every slab are visible to every member (a barrier; across ranks, an all-to-all).
+    fn sync_states(&self, mine: &[(usize, &mut Domain)], st: &StepState, pace: &mut Pace) -> bool {
         let Some(x) = self.exchange else {
             return pace.waiting(|| self.barrier.wait());
         };
         let me = mine[0].0;
-        let max_disp = f64::from_bits(self.max_disp[me].load(Ordering::Relaxed));
-        let busy = f64::from_bits(self.busy[me].load(Ordering::Relaxed));
+        let par = parity(st.step);
+        let max_disp = f64::from_bits(self.max_disp[me][par].load(Ordering::Relaxed));
+        let busy = f64::from_bits(self.busy[me][par].load(Ordering::Relaxed));
+        let states = self.outboxes[me].read_states(par);
         let out = self.per_destination(x, me, |w, sl| match sl {
             None => {
                 w.f64(max_disp);
                 w.f64(busy);
             }
-            Some(sl) => {
-                for st in &sl.states {
+            Some((sl, at)) => {
+                for st in &states[at..at + sl.n_states] {
                     write_state(w, st);
                 }
             }
         });
+        drop(states);
         for (src, m) in pace.waiting(|| x.all_to_all(out)).iter().enumerate() {
             if src == me {
                 continue;
             }
             let mut rd = Reader::new(m);
-            self.max_disp[src].store(rd.f64().to_bits(), Ordering::Relaxed);
-            self.busy[src].store(rd.f64().to_bits(), Ordering::Relaxed);
-            let mut ob = self.outboxes[src].write();
-            for sl in ob.iter_mut().filter(|s| s.dest == me) {
-                for st in sl.states.iter_mut() {
-                    *st = read_state(&mut rd);
-                }
-            }
+            self.max_disp[src][par].store(rd.f64().to_bits(), Ordering::Relaxed);
+            self.busy[src][par].store(rd.f64().to_bits(), Ordering::Relaxed);
+            self.receive_states(src, par, &mut rd);
         }
         true
     }
 
+    /// Reads the states that `src` sent this rank into its outbox copy here, which holds only
+    /// the lists for this rank (`sync_ghosts`).
+    fn receive_states(&self, src: usize, par: usize, rd: &mut Reader) {
+        let ob = &self.outboxes[src];
+        let n: usize = ob.read().iter().map(|sl| sl.n_states).sum();
+        let mut states = ob.write_states(par);
+        states.clear();
+        states.extend((0..n).map(|_| read_state(rd)));
+    }
+
     /// One message per destination rank from this rank's outbox: `f(w, list)` is called once
-    /// with `None` (the message header) and then with every send list for that destination.
+    /// with `None` (the message header) and then with every send list for that destination,
+    /// with the index of its first state in the outbox's per-step states.
     fn per_destination(
         &self,
         x: &dyn Exchange,
         me: usize,
-        f: impl Fn(&mut Writer, Option<&SendList>),
+        f: impl Fn(&mut Writer, Option<(&SendList, usize)>),
     ) -> Vec<Vec<u8>> {
         let ob = self.outboxes[me].read();
+        let starts: Vec<usize> = ob
+            .iter()
+            .scan(0, |at, sl| {
+                let start = *at;
+                *at += sl.n_states;
+                Some(start)
+            })
+            .collect();
         (0..x.size())
             .map(|r| {
                 let mut w = Writer::new();
                 f(&mut w, None);
-                for sl in ob.iter().filter(|s| s.dest == r) {
-                    f(&mut w, Some(sl));
+                for (sl, &at) in ob.iter().zip(&starts).filter(|(s, _)| s.dest == r) {
+                    f(&mut w, Some((sl, at)));
                 }
                 w.0
             })
@@ -1379,22 +1502,28 @@ impl<F: ContactFriction> TeamCtx<'_, F> {
         true
     }
 
-    /// After ghost selection: every slab's ghost records reach the slabs that need them.
+    /// After ghost selection: every slab's ghost records, and the heights of its rigid
+    /// grains, reach the slabs that need them.
     fn sync_ghosts(&self, mine: &[(usize, &mut Domain)], pace: &mut Pace) -> bool {
         let Some(x) = self.exchange else {
             return pace.waiting(|| self.barrier.wait());
         };
         let me = mine[0].0;
-        let out = self.per_destination(x, me, |w, sl| {
-            for rec in sl.map_or(&[][..], |sl| &sl.records[..]) {
-                write_record(w, rec);
-            }
+        let heights = self.rigid_heights[me]
+            .each_ref()
+            .map(|z| z.load(Ordering::Relaxed));
+        let out = self.per_destination(x, me, |w, sl| match sl {
+            None => heights.iter().for_each(|&z| w.u64(z)),
+            Some((sl, _)) => sl.records.iter().for_each(|rec| write_record(w, rec)),
         });
         for (src, m) in pace.waiting(|| x.all_to_all(out)).iter().enumerate() {
             if src == me {
                 continue;
             }
             let mut rd = Reader::new(m);
+            for slot in &self.rigid_heights[src] {
+                slot.store(rd.u64(), Ordering::Relaxed);
+            }
             let mut sl = SendList {
                 dest: me,
                 ..SendList::default()
@@ -1403,7 +1532,7 @@ impl<F: ContactFriction> TeamCtx<'_, F> {
                 let rec = read_record(&mut rd);
                 // Per-step states for the mobile grains only, listed first (`select_ghosts`).
                 if rec.kind == Kind::Mobile.to_u8() {
-                    sl.states.push(rec.state);
+                    sl.n_states += 1;
                 }
                 sl.records.push(rec);
             }
@@ -1412,53 +1541,138 @@ impl<F: ContactFriction> TeamCtx<'_, F> {
         true
     }
 
-    /// After the forces: every member sees every wall grain's force and whether any slab
-    /// failed.
-    fn sync_forces(&self, mine: &[(usize, &mut Domain)], pace: &mut Pace) -> bool {
+    /// At the end of a step: every member sees every slab's wall-grain forces and whether any
+    /// slab failed, and, when `next` (the run goes on), the next step's ghost states and
+    /// displacement maxima (a barrier; across ranks, one all-to-all).
+    fn sync_step(
+        &self,
+        mine: &[(usize, &mut Domain)],
+        st: &StepState,
+        pace: &mut Pace,
+        next: bool,
+    ) -> bool {
         let Some(x) = self.exchange else {
             return pace.waiting(|| self.barrier.wait());
         };
-        let (me, d) = (&mine[0].0, &mine[0].1);
-        let mut w = Writer::new();
-        match &d.err {
-            Some(e) => {
-                w.u8(1);
-                w.bytes(e.to_string().as_bytes());
+        let (me, d) = (mine[0].0, &mine[0].1);
+        let (par, nx) = (parity(st.step), 1 - parity(st.step));
+        let error = d.err.as_ref().map(|e| e.to_string());
+        let words = self.wall_partials[me][par].words();
+        let max_disp = f64::from_bits(self.max_disp[me][nx].load(Ordering::Relaxed));
+        let busy = f64::from_bits(self.busy[me][nx].load(Ordering::Relaxed));
+        let states = self.outboxes[me].read_states(nx);
+        let out = self.per_destination(x, me, |w, sl| match sl {
+            None => {
+                match &error {
+                    Some(e) => {
+                        w.u8(1);
+                        w.bytes(e.as_bytes());
+                    }
+                    None => w.u8(0),
+                }
+                words.iter().for_each(|&word| w.u64(word));
+                if next {
+                    w.f64(max_disp);
+                    w.f64(busy);
+                }
             }
-            None => w.u8(0),
-        }
-        for word in self.wall_partials[*me].words() {
-            w.u64(word);
-        }
-        for (src, m) in pace.waiting(|| x.all_gather(w.0)).iter().enumerate() {
+            Some((sl, at)) if next => {
+                for st in &states[at..at + sl.n_states] {
+                    write_state(w, st);
+                }
+            }
+            Some(_) => {}
+        });
+        drop(states);
+        for (src, m) in pace.waiting(|| x.all_to_all(out)).iter().enumerate() {
             let mut rd = Reader::new(m);
             if rd.u8() == 1 {
                 let msg = String::from_utf8_lossy(rd.bytes()).into_owned();
                 self.any_error.store(true, Ordering::Release);
                 let mut re = lock(self.remote_error);
-                if src != *me && re.as_ref().is_none_or(|(r, _)| src < *r) {
+                if src != me && re.as_ref().is_none_or(|(r, _)| src < *r) {
                     *re = Some((src, msg));
                 }
             }
             let words: [u64; 12] = std::array::from_fn(|_| rd.u64());
-            if src != *me {
-                self.wall_partials[src].set_words(words);
+            if src == me {
+                continue;
+            }
+            self.wall_partials[src][par].set_words(words);
+            if next {
+                self.max_disp[src][nx].store(rd.f64().to_bits(), Ordering::Relaxed);
+                self.busy[src][nx].store(rd.f64().to_bits(), Ordering::Relaxed);
+                self.receive_states(src, nx, &mut rd);
             }
         }
         true
     }
 
-    /// Total contact forces on the rigid and on the frozen grains: the slabs' exact partial
-    /// sums added up, which gives the same bits wherever the slab boundaries are.
+    /// Total contact forces on the rigid and on the frozen grains of the step: the slabs'
+    /// exact partial sums added up, which gives the same bits wherever the slab boundaries
+    /// are.
     fn wall_sums(&self, st: &mut StepState) {
+        let par = parity(st.step);
         let mut total = [WallSum::default(); 2];
         for slot in self.wall_partials {
-            let part = slot.load();
+            let part = slot[par].load();
             total[0].merge(&part[0]);
             total[1].merge(&part[1]);
         }
         st.rigid_force = total[0].total();
         st.frozen_force = total[1].total();
+    }
+}
+
+/// Opens a step: the rigid body's first half kick (with the force of the step before; returns
+/// its velocity) and the step's clocks, the body's displacement since the rebuild among them.
+fn open_step(st: &mut StepState, dt: f64) -> [f64; 3] {
+    let rv = half_kick(&mut st.rigid, st.rigid_force, dt);
+    st.step += 1;
+    st.ref_strain += st.ref_rate * dt;
+    st.ref_steps += 1;
+    for (ax, &v) in rv.iter().enumerate() {
+        // The same product as each rigid grain's drift (`rigid_drift`).
+        let a = dt * v;
+        st.rigid_shift[ax] += a;
+        st.rigid_travel += a.abs();
+    }
+    rv
+}
+
+impl StepState {
+    /// A bound on the largest squared displacement of the rigid grains since the last rebuild,
+    /// relative to the reference shear flow (as `displacement2`), computed alike by every
+    /// member from what every member knows: no slab has to publish its rigid grains' maximum
+    /// before the next step's rebuild test, so the step needs one meeting, not two.
+    ///
+    /// Every rigid grain moved by the same drifts dt v as the body, so its displacement is the
+    /// body's `rigid_shift` D up to the rounding of its own sums: each of its k drifts since
+    /// the rebuild rounds a coordinate, of magnitude at most Q + travel, by at most half an
+    /// ulp, and so does the sum D, whence a distance within
+    /// ε = √3 (k + 1) 2⁻⁵² (Q + 2 travel) of D − Γ (z − z0) x̂ for a grain at height z at the
+    /// rebuild (Q bounds the coordinates then: x in [0, lx), y in [0, ly), z in the rigid
+    /// grains' range). That distance is convex in z, largest at the lowest or the highest rigid
+    /// grain.
+    fn rigid_disp2(&self, geom: &Geom) -> f64 {
+        let [lo, hi] = self.rigid_z;
+        if lo > hi {
+            return 0.0;
+        }
+        let d = self.rigid_shift;
+        let q = geom.lx.max(geom.ly).max(lo.abs()).max(hi.abs());
+        let eps = 3f64.sqrt()
+            * (self.ref_steps + 1) as f64
+            * f64::EPSILON
+            * (q + 2.0 * self.rigid_travel);
+        [lo, hi]
+            .map(|z| {
+                let dx = d[0] - self.ref_strain * (z - self.ref_z0);
+                let r = (dx * dx + d[1] * d[1] + d[2] * d[2]).sqrt() + eps;
+                r * r
+            })
+            .into_iter()
+            .fold(0.0, f64::max)
     }
 }
 
@@ -1648,9 +1862,12 @@ impl Domain {
         self.rigid_ghosts.clear();
     }
 
-    /// First half kick and drift of the owned grains; returns the largest squared
-    /// displacement since the last rebuild relative to the reference shear flow, whose
-    /// displacement is `ref_strain` (z − `z0`) x̂ (zero by default).
+    /// First half kick and drift of the owned grains, at the start of a run (later steps
+    /// drift their mobile grains in `finish` and their wall grains in `drift_walls`); returns
+    /// the largest squared displacement of the mobile and frozen grains since the last rebuild
+    /// relative to the reference shear flow, whose displacement is `ref_strain` (z − `z0`) x̂
+    /// (zero by default). The rigid grains' is bounded from the body's motion
+    /// (`StepState::rigid_disp2`).
     fn drift(&mut self, dt: f64, rigid_v: [f64; 3], ref_strain: f64, z0: f64) -> f64 {
         #[cfg(target_arch = "x86_64")]
         if std::arch::is_x86_feature_detected!("avx2") {
@@ -1670,108 +1887,148 @@ impl Domain {
 
     #[inline(always)]
     fn drift_body(&mut self, dt: f64, rigid_v: [f64; 3], ref_strain: f64, z0: f64) -> f64 {
-        // The mobile grains may have drifted already, at the end of the last step's `finish`.
-        let pre = self.predrift.take();
-        debug_assert!(pre.is_none_or(|p| p.ref_strain.to_bits() == ref_strain.to_bits()));
         // The owned arrays as slices of one length, taken once: indexing them needs no bounds
         // check, and their buffers are not re-read from `self` after every store.
         let n = self.n_owned;
         let n_mobile = self.mobile_run();
-        let (kind, inv_m, inv_i) = (&self.kind[..n], &self.inv_m[..n], &self.inv_i[..n]);
+        let (inv_m, inv_i) = (&self.inv_m[..n], &self.inv_i[..n]);
         let (ft, pos0) = (&mut self.ft[..n], &self.pos0[..n]);
         let (pos, vel, omg) = (&mut self.pos[..n], &mut self.vel[..n], &mut self.omg[..n]);
-        let mut m = match pre {
-            Some(p) => p.m,
-            None => {
-                let mut m = 0.0f64;
-                for i in 0..n_mobile {
-                    // The sums of the last step are read here for the last time: zeroed now,
-                    // while their line is in L1, they are ready for this step's pair loop
-                    // (which adds into them and does not clear them; a separate pass cost 2%
-                    // of the step).
-                    let (f, t) = (ft[i].force(), ft[i].torque());
-                    ft[i] = ForceTorque::default();
-                    let (v, w, p) =
-                        kick_and_drift(dt, f, t, inv_m[i], inv_i[i], vel[i], omg[i], pos[i]);
-                    vel[i] = v;
-                    omg[i] = w;
-                    pos[i] = p;
-                    m = max_plain(m, displacement2(p, pos0[i], ref_strain, z0));
-                }
-                m
-            }
-        };
-        let skip_frozen = ref_strain == 0.0 || self.frozen_z.is_some();
-        for i in n_mobile..n {
+        let mut m = 0.0f64;
+        for i in 0..n_mobile {
+            // The sums of the last step are read here for the last time: zeroed now, while
+            // their line is in L1, they are ready for this step's pair loop (which adds into
+            // them and does not clear them; a separate pass cost 2% of the step).
+            let (f, t) = (ft[i].force(), ft[i].torque());
             ft[i] = ForceTorque::default();
-            let p = match kind[i] {
+            let (v, w, p) = kick_and_drift(dt, f, t, inv_m[i], inv_i[i], vel[i], omg[i], pos[i]);
+            vel[i] = v;
+            omg[i] = w;
+            pos[i] = p;
+            m = max_plain(m, displacement2(p, pos0[i], ref_strain, z0));
+        }
+        self.drift_walls(dt, rigid_v);
+        max_plain(m, self.frozen_disp2(ref_strain, z0))
+    }
+
+    /// The wall grains' share of a step's drift: the rigid grains move with the body's
+    /// velocity `rigid_v`, and every wall grain's force sum is zeroed for the pair loop.
+    fn drift_walls(&mut self, dt: f64, rigid_v: [f64; 3]) {
+        #[cfg(target_arch = "x86_64")]
+        if std::arch::is_x86_feature_detected!("avx2") {
+            // SAFETY: the CPU has AVX2 (checked on the line above).
+            return unsafe { self.drift_walls_avx2(dt, rigid_v) };
+        }
+        self.drift_walls_body(dt, rigid_v)
+    }
+
+    /// `drift_walls` compiled for AVX2, as `drift_avx2`.
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2")]
+    fn drift_walls_avx2(&mut self, dt: f64, rigid_v: [f64; 3]) {
+        self.drift_walls_body(dt, rigid_v)
+    }
+
+    #[inline(always)]
+    fn drift_walls_body(&mut self, dt: f64, rigid_v: [f64; 3]) {
+        let n = self.n_owned;
+        let n_mobile = self.mobile_run();
+        let kind = &self.kind[n_mobile..n];
+        let ft = &mut self.ft[n_mobile..n];
+        let (pos, vel) = (&mut self.pos[n_mobile..n], &mut self.vel[n_mobile..n]);
+        for i in 0..kind.len() {
+            ft[i] = ForceTorque::default();
+            match kind[i] {
                 Kind::Rigid => {
                     vel[i] = rigid_v;
                     pos[i] = rigid_drift(pos[i], rigid_v, dt);
-                    pos[i]
                 }
-                // Frozen grains do move relative to a reference shear flow, by
-                // d = −γ (z₀ − z0) x̂ (they have not moved since the rebuild): largest at the
-                // lowest or the highest of them, found once per rebuild (below).
-                Kind::Frozen if skip_frozen => continue,
-                Kind::Frozen => pos[i],
+                Kind::Frozen => {}
                 Kind::Mobile => unreachable!("mobile grains come first (`mobile_run`)"),
-            };
-            m = max_plain(m, displacement2(p, pos0[i], ref_strain, z0));
-        }
-        if let (Some(zs), true) = (self.frozen_z, ref_strain != 0.0) {
-            // The same operations as the loop's for a grain at rest at height z: its
-            // d = (0 − γ(z − z0), 0, 0) and |γ (z − z0)| grows with |z − z0| (rounding is
-            // monotone), so the extreme heights give the loop's maximum to the bit.
-            for z in zs.into_iter().filter(|z| z.is_finite()) {
-                let dx = 0.0 - ref_strain * (z - z0);
-                let d2 = dot([dx, 0.0, 0.0], [dx, 0.0, 0.0]);
-                m = max_plain(m, d2);
             }
         }
-        m
     }
 
-    /// Packs the per-step ghost states for every destination.
-    fn pack(&self, me: usize, ob: &mut [SendList]) {
-        // Not this slab's own periodic images: no pair reads them (see `build_pairs_with`).
-        for sl in ob.iter_mut().filter(|sl| sl.dest != me) {
-            // Only the mobile grains, listed first (see `select_ghosts`).
-            let n_mobile = sl.states.len();
-            for (k, &i) in sl.indices[..n_mobile].iter().enumerate() {
+    /// The largest squared displacement of the frozen grains relative to the reference shear
+    /// flow: they have not moved since the rebuild, so it is d = −Γ (z₀ − z0) x̂, largest at
+    /// the lowest or the highest of them (found once per rebuild, `take_reference_positions`).
+    fn frozen_disp2(&self, ref_strain: f64, z0: f64) -> f64 {
+        if ref_strain == 0.0 {
+            return 0.0;
+        }
+        let n = self.n_owned;
+        let at_rest = |z: f64| {
+            // The same operations as `displacement2` for a grain at rest at height z: its
+            // d = (0 − Γ(z − z0), 0, 0), and |Γ (z − z0)| grows with |z − z0| (rounding is
+            // monotone), so the extreme heights give the grains' maximum to the bit.
+            let dx = 0.0 - ref_strain * (z - z0);
+            dot([dx, 0.0, 0.0], [dx, 0.0, 0.0])
+        };
+        match self.frozen_z {
+            Some(zs) => zs
+                .into_iter()
+                .filter(|z| z.is_finite())
+                .fold(0.0, |m, z| max_plain(m, at_rest(z))),
+            // Not known (the grains changed since the last rebuild): every frozen grain.
+            None => (self.mobile_run()..n)
+                .filter(|&i| self.kind[i] == Kind::Frozen)
+                .fold(0.0, |m, i| {
+                    max_plain(m, displacement2(self.pos[i], self.pos0[i], ref_strain, z0))
+                }),
+        }
+    }
+
+    /// Packs the per-step ghost states (the mobile grains of every list, in the lists' order;
+    /// see [`Outbox`]).
+    fn pack(&self, lists: &[SendList], states: &mut [GhostState]) {
+        let mut k = 0;
+        for sl in lists {
+            for &i in &sl.indices[..sl.n_states] {
                 let i = i as usize;
-                sl.states[k] = GhostState {
+                states[k] = GhostState {
                     pos: self.pos[i],
                     vel: self.vel[i],
                     omega: self.omg[i],
                 };
+                k += 1;
             }
         }
+        debug_assert_eq!(k, states.len());
     }
 
     /// Copies the per-step ghost states of the mobile ghosts from the senders (in source
-    /// order) and moves the rigid ghosts with the body. Each list holds its mobile grains
-    /// first; its wall grains are not sent: a frozen ghost keeps its rebuild state, and a
-    /// rigid ghost takes the owner's drift (`drift`, `Kind::Rigid`) with the same body
-    /// velocity `rigid_v` ([`rigid_drift`]: the same operations on the same bits, so the same position), at a
-    /// third less copying per step (a third of the shear cell's grains are wall grains).
-    fn unpack(&mut self, me: usize, outboxes: &[Outbox], dt: f64, rigid_v: [f64; 3]) {
+    /// order; the states of the step's parity `par`) and moves the rigid ghosts with the body.
+    /// Each list holds its mobile grains first; its wall grains are not sent: a frozen ghost
+    /// keeps its rebuild state, and a rigid ghost takes the owner's drift (`drift_walls`) with
+    /// the same body velocity `rigid_v` ([`rigid_drift`]: the same operations on the same bits,
+    /// so the same position), at a third less copying per step (a third of the shear cell's
+    /// grains are wall grains). This slab's own periodic images are not read after the rebuild
+    /// (`build_pairs_with`): their lists send nothing.
+    fn unpack(&mut self, me: usize, outboxes: &[Outbox], par: usize, dt: f64, rigid_v: [f64; 3]) {
         let mut g = self.n_owned;
-        for (src, ob) in outboxes.iter().enumerate() {
-            let ob = ob.read();
-            for sl in ob.iter().filter(|s| s.dest == me) {
-                if src == me {
-                    // This slab's own periodic images: not read after the rebuild (`pack`).
-                    g += sl.records.len();
-                    continue;
+        for ob in outboxes {
+            let lists = ob.read();
+            if lists.iter().all(|sl| sl.dest != me || sl.n_states == 0) {
+                g += lists
+                    .iter()
+                    .filter(|sl| sl.dest == me)
+                    .map(|sl| sl.records.len())
+                    .sum::<usize>();
+                continue;
+            }
+            let states = ob.read_states(par);
+            let mut at = 0;
+            for sl in lists.iter() {
+                if sl.dest == me {
+                    for st in &states[at..at + sl.n_states] {
+                        self.pos[g] = st.pos;
+                        self.vel[g] = st.vel;
+                        self.omg[g] = st.omega;
+                        g += 1;
+                    }
+                    g += sl.records.len() - sl.n_states;
                 }
-                for st in &sl.states {
-                    self.pos[g] = st.pos;
-                    self.vel[g] = st.vel;
-                    self.omg[g] = st.omega;
-                    g += 1;
-                }
-                g += sl.records.len() - sl.states.len();
+                at += sl.n_states;
             }
         }
         debug_assert_eq!(g, self.id.len());
@@ -2108,28 +2365,31 @@ impl Domain {
     fn take_reference_positions(&mut self) {
         let n = self.n_owned;
         let mut frozen_z = [f64::INFINITY, f64::NEG_INFINITY];
+        let mut rigid_z = [f64::INFINITY, f64::NEG_INFINITY];
         for i in 0..n {
             self.bin_x[i] = self.pos[i][0];
             self.pos0[i] = self.pos[i];
-            if self.kind[i] == Kind::Frozen {
-                frozen_z = [
-                    frozen_z[0].min(self.pos[i][2]),
-                    frozen_z[1].max(self.pos[i][2]),
-                ];
+            let z = self.pos[i][2];
+            match self.kind[i] {
+                Kind::Frozen => frozen_z = [frozen_z[0].min(z), frozen_z[1].max(z)],
+                Kind::Rigid => rigid_z = [rigid_z[0].min(z), rigid_z[1].max(z)],
+                Kind::Mobile => {}
             }
         }
         self.frozen_z = Some(frozen_z);
+        self.rigid_z = rigid_z;
     }
 
     /// Chooses the grains other slabs (and this slab's periodic images) need, and packs their
     /// rebuild records.
-    fn select_ghosts(&mut self, me: usize, geom: &Geom, slabs: &Slabs, ob: &mut Vec<SendList>) {
+    fn select_ghosts(&mut self, me: usize, geom: &Geom, slabs: &Slabs, outbox: &Outbox) {
+        let mut ob = outbox.write();
         ob.resize_with(slabs.len(), SendList::default);
         for (dest, sl) in ob.iter_mut().enumerate() {
             sl.dest = dest;
             sl.indices.clear();
             sl.records.clear();
-            sl.states.clear();
+            sl.n_states = 0;
         }
         // Each list takes its grains in owned order, which `spatial_sort` makes mobile grains
         // first: only those are sent every step (`pack`, `unpack`). The order of the ghosts
@@ -2164,17 +2424,25 @@ impl Domain {
                             src_index: i as u32,
                             state: st,
                         });
-                        if mobile {
+                        // Not this slab's own periodic images: no pair reads them after
+                        // the rebuild (see `build_pairs_with`).
+                        if mobile && dest != me {
                             debug_assert_eq!(
-                                sl.states.len() + 1,
+                                sl.n_states + 1,
                                 sl.records.len(),
                                 "mobile grains first"
                             );
-                            sl.states.push(st);
+                            sl.n_states += 1;
                         }
                     }
                 }
             }
+        }
+        let n_states = ob.iter().map(|sl| sl.n_states).sum();
+        for par in 0..2 {
+            outbox
+                .write_states(par)
+                .resize(n_states, GhostState::default());
         }
     }
 
@@ -2532,7 +2800,9 @@ impl Domain {
     }
 
     /// Adds the body forces to the owned grains' contact sums, then the second half kick.
-    fn finish(&mut self, s: FinishStep) -> [WallSum; 2] {
+    /// Returns the slab's wall-force sums [rigid, frozen] and, with `drift_next`, the largest
+    /// squared displacement of the drifted mobile grains.
+    fn finish(&mut self, s: FinishStep) -> ([WallSum; 2], f64) {
         #[cfg(target_arch = "x86_64")]
         if std::arch::is_x86_feature_detected!("avx2") {
             // SAFETY: the CPU has AVX2 (checked on the line above).
@@ -2544,12 +2814,12 @@ impl Domain {
     /// `finish` compiled for AVX2, as `drift_avx2`.
     #[cfg(target_arch = "x86_64")]
     #[target_feature(enable = "avx2")]
-    fn finish_avx2(&mut self, s: FinishStep) -> [WallSum; 2] {
+    fn finish_avx2(&mut self, s: FinishStep) -> ([WallSum; 2], f64) {
         self.finish_body(s)
     }
 
     #[inline(always)]
-    fn finish_body(&mut self, s: FinishStep) -> [WallSum; 2] {
+    fn finish_body(&mut self, s: FinishStep) -> ([WallSum; 2], f64) {
         let FinishStep {
             gravity: g,
             drag,
@@ -2642,8 +2912,7 @@ impl Domain {
                 field: "position/velocity",
             });
         }
-        self.predrift = drift_next.map(|(ref_strain, _)| Predrift { ref_strain, m });
-        walls
+        (walls, m)
     }
 
     /// The number of owned grains that are mobile: they come first (`spatial_sort`, which
@@ -2771,15 +3040,6 @@ fn max_plain(m: f64, x: f64) -> f64 {
     } else {
         m
     }
-}
-
-/// The mobile grains' share of the next step's `drift`, done by `finish`.
-#[derive(Clone, Copy, Debug)]
-struct Predrift {
-    /// The reference strain the displacements were measured with.
-    ref_strain: f64,
-    /// The largest squared displacement over the mobile grains.
-    m: f64,
 }
 
 fn permute<T: Copy>(v: &mut [T], perm: &[u32]) {

@@ -8,9 +8,10 @@
 //!   [`Migrant`]s carrying their tangential history ([`HistoryEntry`], keyed by partner id like
 //!   LAMMPS's `fix neigh/history`), and every slab sends the static and dynamic data of its
 //!   boundary grains as [`GhostRecord`]s;
-//! * every other step, only the dynamic state ([`GhostState`]) of the same grains' mobile
-//!   ones, in the same order, is sent again (wall grains move with their wall, which every
-//!   slab knows).
+//! * every step, only the dynamic state ([`GhostState`]) of the same grains' mobile ones, in
+//!   the same order, is sent again (wall grains move with their wall, which every slab
+//!   knows). It is sent at the end of the step before, with that step's wall forces, so that
+//!   a step needs one meeting of the slabs, not two.
 //!
 //! All messages are `Copy`/`Vec` of plain structs with no pointers, so an MPI transport can send
 //! them as they are. The threaded engine passes them between slabs through per-source mailboxes
@@ -97,8 +98,9 @@ pub struct SendList {
     pub indices: Vec<u32>,
     /// Rebuild message, same order as `indices`.
     pub records: Vec<GhostRecord>,
-    /// Per-step message: the states of the mobile grains, the first `states.len()` of
-    /// `indices`. Wall grains are not sent every step: a frozen grain does not move, and the
+    /// How many of `indices` (the first ones: the mobile grains) are sent again every step,
+    /// as [`GhostState`]s; 0 for a slab's own periodic images, which no pair reads after the
+    /// rebuild. Wall grains are not sent every step: a frozen grain does not move, and the
     /// receiver moves a rigid grain with the body, as its owner does.
-    pub states: Vec<GhostState>,
+    pub n_states: usize,
 }

@@ -1,10 +1,11 @@
 //! The synchronisation of the thread team that steps the subdomains.
 //!
-//! A step of the engine is a few phases separated by barriers (drift → ghost exchange →
-//! forces → wall-force sums). At a few thousand grains a step takes 0.1–1 ms, so a barrier that
-//! puts threads to sleep (futex wake-ups cost tens of µs under a hypervisor) would eat the
-//! second core's gain: the team spins, and falls back to yielding so that an oversubscribed
-//! machine (tests running in parallel) still makes progress.
+//! A step of the engine ends at one barrier (forces and the next step's drift → wall-force
+//! sums, ghost states and the rebuild test), and a rebuild adds two. At a few thousand grains a
+//! step takes 0.1–1 ms, so a barrier that puts threads to sleep (futex wake-ups cost tens of µs
+//! under a hypervisor) would eat the second core's gain: the team spins, and falls back to
+//! yielding so that an oversubscribed machine (tests running in parallel) still makes
+//! progress.
 
 use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
 
