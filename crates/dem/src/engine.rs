@@ -3111,6 +3111,89 @@ mod tests {
     }
 
     #[test]
+    fn the_rigid_grains_displacement_bound_covers_every_grain_and_is_tight() {
+        // A top wall of 300 rigid grains at heights 5.5–6.5 mm in a 20 mm box, moving along x
+        // at ~0.4 m/s and breathing along z (pressure control) for 3000 steps of 2 µs, with a
+        // reference shear that nearly follows it: the bound every member computes from the
+        // body's motion must cover each grain's own rounded displacement, and stay within
+        // the rounding of it. (Without its rounding allowance it fails at the first step.)
+        let geom = Geom {
+            lx: 0.02,
+            ly: 0.02,
+            halo: 2.3e-3,
+            skin: 2.5e-4,
+            n_dom: 1,
+        };
+        let mut rng = SplitMix64::new(11);
+        let q: Vec<[f64; 3]> = (0..300)
+            .map(|_| {
+                [
+                    rng.range(0.0, geom.lx),
+                    rng.range(0.0, geom.ly),
+                    rng.range(5.5e-3, 6.5e-3),
+                ]
+            })
+            .collect();
+        let z = q.iter().map(|p| p[2]);
+        let mut st = StepState {
+            rigid: None,
+            rigid_force: [0.0; 3],
+            frozen_force: [0.0; 3],
+            rigid_force_sum: [0.0; 3],
+            frozen_force_sum: [0.0; 3],
+            sum_steps: 0,
+            step: 0,
+            rebuilds: 0,
+            force_rebuild: false,
+            ref_rate: 63.0,
+            ref_z0: 0.4e-3,
+            ref_strain: 0.0,
+            ref_steps: 0,
+            rigid_shift: [0.0; 3],
+            rigid_travel: 0.0,
+            rigid_z: [
+                z.clone().fold(f64::INFINITY, f64::min),
+                z.fold(f64::NEG_INFINITY, f64::max),
+            ],
+            approach_bound: 0.0,
+            pass_over_apart: true,
+            slabs: Slabs::even(geom.lx, 1, 2.0 * geom.halo),
+            hold_bounds: false,
+        };
+        let dt = 2e-6;
+        let mut p = q.clone();
+        let mut widest = 0.0f64;
+        for k in 0..3000 {
+            let v = [
+                0.38 + 0.02 * (k as f64 * 0.01).sin(),
+                0.0,
+                1e-3 * (rng.uniform() - 0.5),
+            ];
+            st.ref_strain += st.ref_rate * dt;
+            st.ref_steps += 1;
+            for (ax, &v) in v.iter().enumerate() {
+                let a = dt * v;
+                st.rigid_shift[ax] += a;
+                st.rigid_travel += a.abs();
+            }
+            let mut exact = 0.0f64;
+            for (p, q) in p.iter_mut().zip(&q) {
+                *p = rigid_drift(*p, v, dt);
+                exact = exact.max(displacement2(*p, *q, st.ref_strain, st.ref_z0));
+            }
+            let bound = st.rigid_disp2(&geom);
+            assert!(bound >= exact, "step {k}: bound {bound} < exact {exact}");
+            widest = widest.max(bound.sqrt() - exact.sqrt());
+        }
+        // The displacement grew to ~0.1 mm; the bound is above it by the rounding allowance
+        // only (ε ≈ 2·10⁻¹⁴ m here), never by a physical distance.
+        assert!(
+            widest > 0.0 && widest < 1e-13,
+            "bound too loose by {widest} m"
+        );
+    }
+
+    #[test]
     fn frozen_grains_displacement_from_their_extreme_heights_is_exact() {
         let mut rng = SplitMix64::new(3);
         let mut d = Domain::default();
