@@ -61,16 +61,16 @@ for name,site in [("sync_migrants",2),("sync_ghosts",3)]:
     old=f"    fn {name}(&self, mine: &[(usize, &mut Domain)], pace: &mut Pace) -> bool {{\n"
     rep(old, old+f"        crate::team::SITE.with(|c| c.set({site}));\n")
 for name,site in [("sync_states",0),("sync_step",1)]:
-    old=f"    fn {name}(\n"
+    old=f"    fn {name}("
     i=s.index(old); j=s.index(") -> bool {\n", i)+len(") -> bool {\n")
     s=s[:j]+f"        crate::team::SITE.with(|c| c.set({site}));\n"+s[j:]
 rep("        st.slabs.rebalance(&busy);\n","        if std::env::var_os(\"NOBAL\").is_none() { st.slabs.rebalance(&busy); }\n")
 rep("""            if unpack {
-                d.unpack(*k, self.outboxes, par, c.dt, rv);
+                d.unpack(*k, self.outboxes, par, st.states_full, c.dt, rv);
             }
             d.pair_forces(""","""            let t0 = std::time::Instant::now();
             if unpack {
-                d.unpack(*k, self.outboxes, par, c.dt, rv);
+                d.unpack(*k, self.outboxes, par, st.states_full, c.dt, rv);
             }
             let t1 = std::time::Instant::now();
             d.pair_forces(""")

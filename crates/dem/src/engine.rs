@@ -241,6 +241,12 @@ struct Domain {
     image_of: Vec<u32>,
     // local indices of the ghosts of rigid-wall grains (moved by `unpack`, not sent)
     rigid_ghosts: Vec<u32>,
+    // per foreign list received at the rebuild: (source slab, local index of its first ghost,
+    // its number of mobile grains, listed first)
+    ghosts_from: Vec<(u32, u32, u32)>,
+    // per source slab, the positions in its list of the mobile ghosts the pairs read (see
+    // `choose_wanted`; published in the outbox for the sources)
+    wants: Vec<Vec<u32>>,
     // pair list, aligned arrays
     pair_ab: Vec<[u32; 2]>,
     pair_xi: PairLanes<3>,
@@ -398,6 +404,10 @@ struct StepState {
     /// The lowest and highest height of all rigid grains at the last rebuild (m; +∞, −∞ when
     /// there are none).
     rigid_z: [f64; 2],
+    /// Whether the ghost states packed last hold every mobile grain of the lists (packed at
+    /// the end of a rebuild step, before the receivers' wants could be read) or only the
+    /// wanted ones (see [`Outbox`]).
+    states_full: bool,
     /// The most two grains of a listed pair can have approached each other since the last
     /// rebuild (m), a running maximum of `approach_bound` (see `forces`).
     approach_bound: f64,
@@ -646,6 +656,7 @@ impl<F: ContactFriction> Engine<F> {
                 rigid_shift: [0.0; 3],
                 rigid_travel: 0.0,
                 rigid_z: [f64::INFINITY, f64::NEG_INFINITY],
+                states_full: false,
                 approach_bound: 0.0,
                 pass_over_apart: true,
                 slabs,
@@ -1099,9 +1110,16 @@ fn lock<T>(m: &Mutex<T>) -> std::sync::MutexGuard<'_, T> {
 struct Outbox {
     /// The send lists, rewritten at rebuilds.
     lists: Padded<RwLock<Vec<SendList>>>,
-    /// The mobile grains' states of every list with `n_states > 0`, one after the other in the
-    /// lists' order, for the steps of parity 0 and 1.
-    states: [Padded<RwLock<Vec<GhostState>>>; 2],
+    /// Per list, the states of its mobile grains that are sent, for the steps of parity 0 and
+    /// 1: all of them (the first `n_states` of its grains) for the step after a rebuild, else
+    /// only those its destination wants.
+    states: [Padded<RwLock<Vec<Vec<GhostState>>>>; 2],
+    /// Written by this slab as a receiver, at each rebuild (indexed by source slab): the
+    /// positions, in the source's list for this slab, of the mobile ghosts that this slab's
+    /// pairs read, increasing. The others (about 40% on the shear cell: ghosts within a halo
+    /// of the face along x, but farther than a cut-off from every grain of this slab) are not
+    /// sent every step.
+    wants: Padded<RwLock<Vec<Vec<u32>>>>,
 }
 
 /// A value in cache lines of its own.
@@ -1148,11 +1166,17 @@ impl Outbox {
     fn write(&self) -> std::sync::RwLockWriteGuard<'_, Vec<SendList>> {
         write_lock(&self.lists.0)
     }
-    fn read_states(&self, parity: usize) -> std::sync::RwLockReadGuard<'_, Vec<GhostState>> {
+    fn read_states(&self, parity: usize) -> std::sync::RwLockReadGuard<'_, Vec<Vec<GhostState>>> {
         read_lock(&self.states[parity].0)
     }
-    fn write_states(&self, parity: usize) -> std::sync::RwLockWriteGuard<'_, Vec<GhostState>> {
+    fn write_states(&self, parity: usize) -> std::sync::RwLockWriteGuard<'_, Vec<Vec<GhostState>>> {
         write_lock(&self.states[parity].0)
+    }
+    fn read_wants(&self) -> std::sync::RwLockReadGuard<'_, Vec<Vec<u32>>> {
+        read_lock(&self.wants.0)
+    }
+    fn write_wants(&self) -> std::sync::RwLockWriteGuard<'_, Vec<Vec<u32>>> {
+        write_lock(&self.wants.0)
     }
 }
 
@@ -1204,12 +1228,11 @@ impl<F: ContactFriction> TeamCtx<'_, F> {
         };
         let rv = open_step(st, dt);
         let par = parity(st.step);
+        // The receivers' wants of the last rebuild were published before a meeting since.
+        st.states_full = false;
         for (k, d) in mine.iter_mut() {
             let m = d.drift(dt, rv, st.ref_strain, st.ref_z0);
-            d.pack(
-                &self.outboxes[*k].read(),
-                &mut self.outboxes[*k].write_states(par),
-            );
+            d.pack(*k, self.outboxes, par, false);
             self.max_disp[*k][par].store(m.to_bits(), Ordering::Relaxed);
             self.busy[*k][par].store(pace.busy_ns().to_bits(), Ordering::Relaxed);
         }
@@ -1243,6 +1266,7 @@ impl<F: ContactFriction> TeamCtx<'_, F> {
             let last = s + 1 == n_steps;
             let drift_next = (!last).then_some((st.ref_strain + st.ref_rate * dt, st.ref_z0));
             self.forces(mine, st, &pace, !rebuild, true, last, drift_next);
+            st.states_full = st.ref_steps == 0;
             if !self.sync_step(mine, st, &mut pace, !last) || self.any_error.load(Ordering::Acquire)
             {
                 return;
@@ -1335,6 +1359,8 @@ impl<F: ContactFriction> TeamCtx<'_, F> {
         for (k, d) in mine.iter_mut() {
             d.receive_ghosts(*k, self.outboxes);
             d.build_pairs(geom);
+            d.choose_wanted(self.outboxes.len());
+            self.outboxes[*k].write_wants().clone_from(&d.wants);
         }
         true
     }
@@ -1358,7 +1384,7 @@ impl<F: ContactFriction> TeamCtx<'_, F> {
         let par = parity(st.step);
         for (k, d) in mine.iter_mut() {
             if unpack {
-                d.unpack(*k, self.outboxes, par, c.dt, rv);
+                d.unpack(*k, self.outboxes, par, st.states_full, c.dt, rv);
             }
             d.pair_forces(
                 &self.law,
@@ -1387,8 +1413,8 @@ impl<F: ContactFriction> TeamCtx<'_, F> {
             if let Some((ref_strain, z0)) = drift_next {
                 let next = 1 - par;
                 let m = max_plain(m_mobile, d.frozen_disp2(ref_strain, z0));
-                let ob = &self.outboxes[*k];
-                d.pack(&ob.read(), &mut ob.write_states(next));
+                // Right after a rebuild the receivers' new wants are not known yet.
+                d.pack(*k, self.outboxes, next, st.ref_steps == 0);
                 self.max_disp[*k][next].store(m.to_bits(), Ordering::Relaxed);
                 self.busy[*k][next].store(pace.busy_ns().to_bits(), Ordering::Relaxed);
             }
@@ -1409,16 +1435,12 @@ impl<F: ContactFriction> TeamCtx<'_, F> {
         let max_disp = f64::from_bits(self.max_disp[me][par].load(Ordering::Relaxed));
         let busy = f64::from_bits(self.busy[me][par].load(Ordering::Relaxed));
         let states = self.outboxes[me].read_states(par);
-        let out = self.per_destination(x, me, |w, sl| match sl {
+        let out = self.per_destination(x, me, |w, _, sl| match sl {
             None => {
                 w.f64(max_disp);
                 w.f64(busy);
             }
-            Some((sl, at)) => {
-                for st in &states[at..at + sl.n_states] {
-                    write_state(w, st);
-                }
-            }
+            Some((_, li)) => write_states(w, &states[li]),
         });
         drop(states);
         for (src, m) in pace.waiting(|| x.all_to_all(out)).iter().enumerate() {
@@ -1437,36 +1459,32 @@ impl<F: ContactFriction> TeamCtx<'_, F> {
     /// the lists for this rank (`sync_ghosts`).
     fn receive_states(&self, src: usize, par: usize, rd: &mut Reader) {
         let ob = &self.outboxes[src];
-        let n: usize = ob.read().iter().map(|sl| sl.n_states).sum();
+        let n_lists = ob.read().len();
         let mut states = ob.write_states(par);
-        states.clear();
-        states.extend((0..n).map(|_| read_state(rd)));
+        states.resize_with(n_lists, Vec::new);
+        for list in states.iter_mut() {
+            let n = rd.u32() as usize;
+            list.clear();
+            list.extend((0..n).map(|_| read_state(rd)));
+        }
     }
 
-    /// One message per destination rank from this rank's outbox: `f(w, list)` is called once
-    /// with `None` (the message header) and then with every send list for that destination,
-    /// with the index of its first state in the outbox's per-step states.
+    /// One message per destination rank from this rank's outbox: `f(w, r, list)` is called
+    /// once with `None` (the message header) and then with every send list for that
+    /// destination `r`, with its index in the outbox.
     fn per_destination(
         &self,
         x: &dyn Exchange,
         me: usize,
-        f: impl Fn(&mut Writer, Option<(&SendList, usize)>),
+        f: impl Fn(&mut Writer, usize, Option<(&SendList, usize)>),
     ) -> Vec<Vec<u8>> {
         let ob = self.outboxes[me].read();
-        let starts: Vec<usize> = ob
-            .iter()
-            .scan(0, |at, sl| {
-                let start = *at;
-                *at += sl.n_states;
-                Some(start)
-            })
-            .collect();
         (0..x.size())
             .map(|r| {
                 let mut w = Writer::new();
-                f(&mut w, None);
-                for (sl, &at) in ob.iter().zip(&starts).filter(|(s, _)| s.dest == r) {
-                    f(&mut w, Some((sl, at)));
+                f(&mut w, r, None);
+                for (li, sl) in ob.iter().enumerate().filter(|(_, s)| s.dest == r) {
+                    f(&mut w, r, Some((sl, li)));
                 }
                 w.0
             })
@@ -1512,7 +1530,7 @@ impl<F: ContactFriction> TeamCtx<'_, F> {
         let heights = self.rigid_heights[me]
             .each_ref()
             .map(|z| z.load(Ordering::Relaxed));
-        let out = self.per_destination(x, me, |w, sl| match sl {
+        let out = self.per_destination(x, me, |w, _, sl| match sl {
             None => heights.iter().for_each(|&z| w.u64(z)),
             Some((sl, _)) => sl.records.iter().for_each(|rec| write_record(w, rec)),
         });
@@ -1561,7 +1579,10 @@ impl<F: ContactFriction> TeamCtx<'_, F> {
         let max_disp = f64::from_bits(self.max_disp[me][nx].load(Ordering::Relaxed));
         let busy = f64::from_bits(self.busy[me][nx].load(Ordering::Relaxed));
         let states = self.outboxes[me].read_states(nx);
-        let out = self.per_destination(x, me, |w, sl| match sl {
+        // After a rebuild this slab's wants go to the slabs it wants from (see `Outbox`).
+        let rebuilt = st.ref_steps == 0;
+        let wants = self.outboxes[me].read_wants();
+        let out = self.per_destination(x, me, |w, r, sl| match sl {
             None => {
                 match &error {
                     Some(e) => {
@@ -1571,18 +1592,20 @@ impl<F: ContactFriction> TeamCtx<'_, F> {
                     None => w.u8(0),
                 }
                 words.iter().for_each(|&word| w.u64(word));
+                if rebuilt {
+                    let list = wants.get(r).map_or(&[][..], |l| &l[..]);
+                    w.u32(list.len() as u32);
+                    list.iter().for_each(|&p| w.u32(p));
+                }
                 if next {
                     w.f64(max_disp);
                     w.f64(busy);
                 }
             }
-            Some((sl, at)) if next => {
-                for st in &states[at..at + sl.n_states] {
-                    write_state(w, st);
-                }
-            }
+            Some((_, li)) if next => write_states(w, &states[li]),
             Some(_) => {}
         });
+        drop(wants);
         drop(states);
         for (src, m) in pace.waiting(|| x.all_to_all(out)).iter().enumerate() {
             let mut rd = Reader::new(m);
@@ -1599,6 +1622,13 @@ impl<F: ContactFriction> TeamCtx<'_, F> {
                 continue;
             }
             self.wall_partials[src][par].set_words(words);
+            if rebuilt {
+                let n = rd.u32() as usize;
+                let list: Vec<u32> = (0..n).map(|_| rd.u32()).collect();
+                let mut wants = self.outboxes[src].write_wants();
+                wants.resize_with(x.size(), Vec::new);
+                wants[me] = list;
+            }
             if next {
                 self.max_disp[src][nx].store(rd.f64().to_bits(), Ordering::Relaxed);
                 self.busy[src][nx].store(rd.f64().to_bits(), Ordering::Relaxed);
@@ -1703,6 +1733,14 @@ fn read_state(r: &mut Reader) -> GhostState {
         pos: r.v3(),
         vel: r.v3(),
         omega: r.v3(),
+    }
+}
+
+/// A list's states, prefixed by their number.
+fn write_states(w: &mut Writer, states: &[GhostState]) {
+    w.u32(states.len() as u32);
+    for st in states {
+        write_state(w, st);
     }
 }
 
@@ -1860,6 +1898,7 @@ impl Domain {
         self.bin_x.truncate(n);
         self.image_of.clear();
         self.rigid_ghosts.clear();
+        self.ghosts_from.clear();
     }
 
     /// First half kick and drift of the owned grains, at the start of a run (later steps
@@ -1978,35 +2017,57 @@ impl Domain {
         }
     }
 
-    /// Packs the per-step ghost states (the mobile grains of every list, in the lists' order;
-    /// see [`Outbox`]).
-    fn pack(&self, lists: &[SendList], states: &mut [GhostState]) {
-        let mut k = 0;
-        for sl in lists {
-            for &i in &sl.indices[..sl.n_states] {
-                let i = i as usize;
-                states[k] = GhostState {
-                    pos: self.pos[i],
-                    vel: self.vel[i],
-                    omega: self.omg[i],
-                };
-                k += 1;
+    /// Packs the per-step ghost states of slab `me` for the step of parity `par`: per list,
+    /// every mobile grain when `full`, else those its destination wants (see [`Outbox`]).
+    fn pack(&self, me: usize, outboxes: &[Outbox], par: usize, full: bool) {
+        let ob = &outboxes[me];
+        let lists = ob.read();
+        let mut states = ob.write_states(par);
+        states.resize_with(lists.len(), Vec::new);
+        let state = |i: u32| {
+            let i = i as usize;
+            GhostState {
+                pos: self.pos[i],
+                vel: self.vel[i],
+                omega: self.omg[i],
+            }
+        };
+        for (sl, out) in lists.iter().zip(states.iter_mut()) {
+            out.clear();
+            if sl.n_states == 0 {
+                continue;
+            }
+            let mobile = &sl.indices[..sl.n_states];
+            if full {
+                out.extend(mobile.iter().map(|&i| state(i)));
+            } else {
+                let wants = outboxes[sl.dest].read_wants();
+                let wanted = wants.get(me).map_or(&[][..], |w| &w[..]);
+                out.extend(wanted.iter().map(|&k| state(mobile[k as usize])));
             }
         }
-        debug_assert_eq!(k, states.len());
     }
 
     /// Copies the per-step ghost states of the mobile ghosts from the senders (in source
-    /// order; the states of the step's parity `par`) and moves the rigid ghosts with the body.
-    /// Each list holds its mobile grains first; its wall grains are not sent: a frozen ghost
-    /// keeps its rebuild state, and a rigid ghost takes the owner's drift (`drift_walls`) with
-    /// the same body velocity `rigid_v` ([`rigid_drift`]: the same operations on the same bits,
-    /// so the same position), at a third less copying per step (a third of the shear cell's
-    /// grains are wall grains). This slab's own periodic images are not read after the rebuild
-    /// (`build_pairs_with`): their lists send nothing.
-    fn unpack(&mut self, me: usize, outboxes: &[Outbox], par: usize, dt: f64, rigid_v: [f64; 3]) {
+    /// order; the states of the step's parity `par`, `full` or the wanted ones) and moves the
+    /// rigid ghosts with the body. Each list holds its mobile grains first; its wall grains are
+    /// not sent: a frozen ghost keeps its rebuild state, and a rigid ghost takes the owner's
+    /// drift (`drift_walls`) with the same body velocity `rigid_v` ([`rigid_drift`]: the same
+    /// operations on the same bits, so the same position), at a third less copying per step (a
+    /// third of the shear cell's grains are wall grains). This slab's own periodic images are
+    /// not read after the rebuild (`build_pairs_with`): their lists send nothing; nor are the
+    /// ghosts that no pair reads (`choose_wanted`).
+    fn unpack(
+        &mut self,
+        me: usize,
+        outboxes: &[Outbox],
+        par: usize,
+        full: bool,
+        dt: f64,
+        rigid_v: [f64; 3],
+    ) {
         let mut g = self.n_owned;
-        for ob in outboxes {
+        for (src, ob) in outboxes.iter().enumerate() {
             let lists = ob.read();
             if lists.iter().all(|sl| sl.dest != me || sl.n_states == 0) {
                 g += lists
@@ -2017,18 +2078,29 @@ impl Domain {
                 continue;
             }
             let states = ob.read_states(par);
-            let mut at = 0;
-            for sl in lists.iter() {
-                if sl.dest == me {
-                    for st in &states[at..at + sl.n_states] {
-                        self.pos[g] = st.pos;
-                        self.vel[g] = st.vel;
-                        self.omg[g] = st.omega;
-                        g += 1;
-                    }
-                    g += sl.records.len() - sl.n_states;
+            for (sl, sent) in lists.iter().zip(states.iter()) {
+                if sl.dest != me {
+                    continue;
                 }
-                at += sl.n_states;
+                let (pos, vel, omg) = (&mut self.pos, &mut self.vel, &mut self.omg);
+                let mut set = |g: usize, st: &GhostState| {
+                    pos[g] = st.pos;
+                    vel[g] = st.vel;
+                    omg[g] = st.omega;
+                };
+                if full {
+                    debug_assert_eq!(sent.len(), sl.n_states);
+                    for (k, st) in sent.iter().enumerate() {
+                        set(g + k, st);
+                    }
+                } else {
+                    let wanted = &self.wants[src];
+                    debug_assert_eq!(sent.len(), wanted.len());
+                    for (&k, st) in wanted.iter().zip(sent) {
+                        set(g + k as usize, st);
+                    }
+                }
+                g += sl.records.len();
             }
         }
         debug_assert_eq!(g, self.id.len());
@@ -2036,6 +2108,30 @@ impl Domain {
             let g = g as usize;
             self.vel[g] = rigid_v;
             self.pos[g] = rigid_drift(self.pos[g], rigid_v, dt);
+        }
+    }
+
+    /// After `build_pairs`: per source slab, the positions in its list of the mobile ghosts
+    /// that a pair of this slab reads (pairs name owned grains, never their periodic images,
+    /// so every ghost in a pair is a foreign one). The other ghosts keep their rebuild state
+    /// until the next rebuild, and no pair reads it.
+    fn choose_wanted(&mut self, n_dom: usize) {
+        let n = self.n_owned;
+        let mut read = vec![false; self.id.len() - n];
+        for &[a, b] in &self.pair_ab {
+            for l in [a as usize, b as usize] {
+                if l >= n {
+                    read[l - n] = true;
+                }
+            }
+        }
+        self.wants.resize_with(n_dom, Vec::new);
+        for w in self.wants.iter_mut() {
+            w.clear();
+        }
+        for &(src, first, n_states) in &self.ghosts_from {
+            let first = first as usize - n;
+            self.wants[src as usize].extend((0..n_states).filter(|&k| read[first + k as usize]));
         }
     }
 
@@ -2438,11 +2534,12 @@ impl Domain {
                 }
             }
         }
-        let n_states = ob.iter().map(|sl| sl.n_states).sum();
         for par in 0..2 {
-            outbox
-                .write_states(par)
-                .resize(n_states, GhostState::default());
+            let mut states = outbox.write_states(par);
+            states.resize_with(ob.len(), Vec::new);
+            for (out, sl) in states.iter_mut().zip(ob.iter()) {
+                out.reserve(sl.n_states.saturating_sub(out.len()));
+            }
         }
     }
 
@@ -2451,6 +2548,11 @@ impl Domain {
         for (src, ob) in outboxes.iter().enumerate() {
             let ob = ob.read();
             for sl in ob.iter().filter(|s| s.dest == me) {
+                if src != me {
+                    let first = self.id.len() as u32;
+                    self.ghosts_from
+                        .push((src as u32, first, sl.n_states as u32));
+                }
                 for r in &sl.records {
                     self.id.push(r.id);
                     self.kind.push(Kind::from_u8(r.kind));
@@ -3155,6 +3257,7 @@ mod tests {
                 z.clone().fold(f64::INFINITY, f64::min),
                 z.fold(f64::NEG_INFINITY, f64::max),
             ],
+            states_full: false,
             approach_bound: 0.0,
             pass_over_apart: true,
             slabs: Slabs::even(geom.lx, 1, 2.0 * geom.halo),
