@@ -233,9 +233,7 @@ struct Domain {
     rigid_z: [f64; 2],
     // owned grains 0..n_mobile are the mobile ones (see `mobile_run`)
     n_mobile: usize,
-    // grains arrived or left since the last reordering, and the rebuilds before the next
-    // spatial sort (0: at the next rebuild; see `spatial_sort`)
-    reordered: bool,
+    // the rebuilds before the next spatial sort (0: at the next rebuild; see `spatial_sort`)
     rebuilds_to_sort: u32,
     // ghosts only (index g - n_owned): owned index of which this ghost is a periodic image
     image_of: Vec<u32>,
@@ -1876,9 +1874,8 @@ impl Domain {
         self.ft.push(ForceTorque::default());
         self.pos0.push(pos);
         self.frozen_z = None;
-        self.reordered = true;
         // The mobile run grows while only mobile grains came (a later mobile grain breaks it
-        // until the next `spatial_sort`; `mobile_run` checks).
+        // until `immigrate` or the next full `spatial_sort` restores it; `mobile_run` checks).
         if kind == Kind::Mobile && self.n_mobile == self.n_owned {
             self.n_mobile += 1;
         }
@@ -2298,25 +2295,37 @@ impl Domain {
                 omega: self.omg[i],
                 history: self.hist[lo..hi].to_vec(),
             });
-            // swap_remove on every owned array; order is restored by the spatial sort.
-            self.id.swap_remove(i);
-            self.kind.swap_remove(i);
-            self.rad.swap_remove(i);
-            self.inv_m.swap_remove(i);
-            self.inv_i.swap_remove(i);
-            self.pos.swap_remove(i);
-            self.vel.swap_remove(i);
-            self.omg.swap_remove(i);
-            self.bin_x.swap_remove(i);
-            self.ft.swap_remove(i);
-            self.pos0.swap_remove(i);
+            // The mobile grains stay first (`mobile_run`): a mobile grain's place is taken by
+            // the last mobile grain, whose place is taken by the last owned grain; a wall
+            // grain's by the last owned grain. (The spatial order is restored by the next
+            // full `spatial_sort`.)
+            let last = self.n_owned - 1;
+            if i < self.n_mobile {
+                let last_mobile = self.n_mobile - 1;
+                self.swap_owned(i, last_mobile);
+                self.swap_owned(last_mobile, last);
+                self.n_mobile -= 1;
+            } else {
+                self.swap_owned(i, last);
+            }
+            self.id.pop();
+            self.kind.pop();
+            self.rad.pop();
+            self.inv_m.pop();
+            self.inv_i.pop();
+            self.pos.pop();
+            self.vel.pop();
+            self.omg.pop();
+            self.bin_x.pop();
+            self.ft.pop();
+            self.pos0.pop();
             self.frozen_z = None;
-            self.reordered = true;
             self.n_owned -= 1;
         }
     }
 
     fn immigrate(&mut self, inc: Vec<Migrant>) {
+        let first_new = self.n_owned;
         for m in inc {
             self.push_owned(
                 m.id,
@@ -2330,6 +2339,33 @@ impl Domain {
             );
             self.hist.extend_from_slice(&m.history);
         }
+        // The mobile immigrants join the mobile run: each takes the place of its first wall
+        // grain, which moves to the immigrant's (a few swaps, where sorting the slab by kind
+        // permuted every array: 30 µs of a rebuild on two slabs).
+        for j in first_new..self.n_owned {
+            if self.kind[j] == Kind::Mobile && j >= self.n_mobile {
+                self.swap_owned(j, self.n_mobile);
+                self.n_mobile += 1;
+            }
+        }
+    }
+
+    /// Swaps owned grains `a` and `b` in every owned array.
+    fn swap_owned(&mut self, a: usize, b: usize) {
+        if a == b {
+            return;
+        }
+        self.id.swap(a, b);
+        self.kind.swap(a, b);
+        self.rad.swap(a, b);
+        self.inv_m.swap(a, b);
+        self.inv_i.swap(a, b);
+        self.pos.swap(a, b);
+        self.vel.swap(a, b);
+        self.omg.swap(a, b);
+        self.bin_x.swap(a, b);
+        self.ft.swap(a, b);
+        self.pos0.swap(a, b);
     }
 
     /// Restores the (owner, partner) order of the history after immigration. The entries
@@ -2388,30 +2424,18 @@ impl Domain {
     ///
     /// Between rebuilds a grain moves a small fraction of a cell, so the order stays good for
     /// several rebuilds: the grains are sorted by cell every `RESORT_EVERY` rebuilds (the
-    /// first time at the first rebuild); at the rebuilds in between where grains arrived or
-    /// left, only the runs of the kinds (mobile grains first, which `mobile_run` needs) are
-    /// restored. No result depends on the order (see the module docs).
+    /// first time at the first rebuild); in between, migration keeps the mobile grains first
+    /// (which `mobile_run` needs) by a few swaps (`emigrate`, `immigrate`). No result depends
+    /// on the order (see the module docs).
     fn spatial_sort(&mut self, geom: &Geom) {
         const RESORT_EVERY: u32 = 4;
         let n = self.n_owned;
         if self.rebuilds_to_sort > 0 {
+            // Migration kept the mobile grains first (`emigrate`, `immigrate`).
             self.rebuilds_to_sort -= 1;
-            if self.reordered {
-                // Grains arrived or left: only the kinds are put back in their runs, in the
-                // order the grains have (a stable counting sort by kind, linear).
-                self.reordered = false;
-                let idx: Vec<u32> = (0..n as u32).collect();
-                let kind = &self.kind;
-                let mut perm = std::mem::take(&mut self.perm);
-                counting_sort(&idx, &mut perm, 3, |&i| {
-                    usize::from(kind[i as usize].to_u8())
-                });
-                self.apply_permutation(perm);
-            }
             self.take_reference_positions();
             return;
         }
-        self.reordered = false;
         self.rebuilds_to_sort = RESORT_EVERY - 1;
         let g = self.grid(geom);
         let (_, ny, nz, ..) = g;
