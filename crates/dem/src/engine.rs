@@ -849,6 +849,17 @@ impl<F: ContactFriction> Engine<F> {
         f(&all)
     }
 
+    /// Runs `f(k, n)` for k = 0..n on the engine's own threads (n = its team size; inline when
+    /// it has one) and returns the results by k: for measurements between runs, which would
+    /// otherwise leave the team's other threads idle. Callers must combine the parts in an
+    /// order-independent way (counts, fixed-point sums) or by k to stay deterministic.
+    pub fn on_team<R: Send>(&self, f: impl Fn(usize, usize) -> R + Sync) -> Vec<R> {
+        match &self.pool {
+            Some(p) => p.broadcast(|c| f(c.index(), c.num_threads())),
+            None => vec![f(0, 1)],
+        }
+    }
+
     /// Number of subdomains (slabs) actually used.
     pub fn n_domains(&self) -> usize {
         self.geom.n_dom

@@ -1207,36 +1207,54 @@ fn run_shear<F: ContactFriction>(
         let mut hist = None;
         let (mut mu_p_sum, mut mu_p_n) = (0u128, 0u64);
         if n_sample.is_multiple_of(5) {
-            let mut hb = Box::new(ContactHists::new());
             // Every 0.1 strain: the grains' full states (ω is needed for the contact-point
             // velocities), indexed by id.
             let ps = eng.particles();
             let law = *eng.contact_law();
+            let mut contacts = Vec::new();
             eng.for_each_contact(|c| {
-                if c.kinds[0] != Kind::Mobile || c.kinds[1] != Kind::Mobile {
-                    return;
-                }
-                mu_p_sum += (c.mu_p * MU_FIXED).round() as u128;
-                mu_p_n += 1;
-                let (Some(a), Some(b)) = (ps.get(c.id_a as usize), ps.get(c.id_b as usize)) else {
-                    return;
-                };
-                // Positions after a step are those of its force evaluation, so every pair
-                // the engine reports as touching overlaps here too; the velocities are the
-                // end-of-step ones (the engine's μ_p saw the half-step ones).
-                let Some(kin) = contact_kinematics(a, b, packing.box_xy, &law) else {
-                    return;
-                };
-                for (h, def) in hb.joint.iter_mut().zip(CONTACT_DEFINITIONS) {
-                    h[contact_bin(kin.statistic(def, x_scale))] += 1;
-                }
-                for (h, sp) in hb.speed.iter_mut().zip(CONTACT_SPEEDS) {
-                    h[contact_bin(kin.speed(sp) / v_p)] += 1;
-                }
-                for (h, f) in hb.force.iter_mut().zip(CONTACT_FORCES) {
-                    h[contact_bin(kin.force(f) / f_scale)] += 1;
+                if c.kinds == [Kind::Mobile, Kind::Mobile] {
+                    contacts.push(*c);
                 }
             });
+            // Shared by the engine's threads (the logarithms of the bins are ~1% of a run):
+            // counts and fixed-point sums do not depend on the order of the contacts.
+            let parts = eng.on_team(|k, n| {
+                let chunk = contacts.len().div_ceil(n);
+                let part = contacts.chunks(chunk.max(1)).nth(k).unwrap_or(&[]);
+                let mut hb = Box::new(ContactHists::new());
+                let (mut sum, mut count) = (0u128, 0u64);
+                for c in part {
+                    sum += (c.mu_p * MU_FIXED).round() as u128;
+                    count += 1;
+                    let (Some(a), Some(b)) = (ps.get(c.id_a as usize), ps.get(c.id_b as usize))
+                    else {
+                        continue;
+                    };
+                    // Positions after a step are those of its force evaluation, so every pair
+                    // the engine reports as touching overlaps here too; the velocities are the
+                    // end-of-step ones (the engine's μ_p saw the half-step ones).
+                    let Some(kin) = contact_kinematics(a, b, packing.box_xy, &law) else {
+                        continue;
+                    };
+                    for (h, def) in hb.joint.iter_mut().zip(CONTACT_DEFINITIONS) {
+                        h[contact_bin(kin.statistic(def, x_scale))] += 1;
+                    }
+                    for (h, sp) in hb.speed.iter_mut().zip(CONTACT_SPEEDS) {
+                        h[contact_bin(kin.speed(sp) / v_p)] += 1;
+                    }
+                    for (h, f) in hb.force.iter_mut().zip(CONTACT_FORCES) {
+                        h[contact_bin(kin.force(f) / f_scale)] += 1;
+                    }
+                }
+                (hb, sum, count)
+            });
+            let mut hb = Box::new(ContactHists::new());
+            for (part, sum, count) in parts {
+                hb.add(&part);
+                mu_p_sum += sum;
+                mu_p_n += count;
+            }
             hist = Some(hb);
         }
         samples.push(Sample {
