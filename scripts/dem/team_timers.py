@@ -66,11 +66,11 @@ for name,site in [("sync_states",0),("sync_step",1)]:
     s=s[:j]+f"        crate::team::SITE.with(|c| c.set({site}));\n"+s[j:]
 rep("        st.slabs.rebalance(&busy);\n","        if std::env::var_os(\"NOBAL\").is_none() { st.slabs.rebalance(&busy); }\n")
 rep("""            if unpack {
-                d.unpack(*k, self.outboxes, par, st.states_full, c.dt, rv);
+                d.unpack(*k, self.outboxes, par, st.states_full(), c.dt, rv);
             }
             d.pair_forces(""","""            let t0 = std::time::Instant::now();
             if unpack {
-                d.unpack(*k, self.outboxes, par, st.states_full, c.dt, rv);
+                d.unpack(*k, self.outboxes, par, st.states_full(), c.dt, rv);
             }
             let t1 = std::time::Instant::now();
             d.pair_forces(""")

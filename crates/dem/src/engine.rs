@@ -402,10 +402,6 @@ struct StepState {
     /// The lowest and highest height of all rigid grains at the last rebuild (m; +∞, −∞ when
     /// there are none).
     rigid_z: [f64; 2],
-    /// Whether the ghost states packed last hold every mobile grain of the lists (packed at
-    /// the end of a rebuild step, before the receivers' wants could be read) or only the
-    /// wanted ones (see [`Outbox`]).
-    states_full: bool,
     /// The most two grains of a listed pair can have approached each other since the last
     /// rebuild (m), a running maximum of `approach_bound` (see `forces`).
     approach_bound: f64,
@@ -637,29 +633,7 @@ impl<F: ContactFriction> Engine<F> {
             dom_index,
             exchange,
             remote_error: Mutex::new(None),
-            state: StepState {
-                rigid,
-                rigid_force: [0.0; 3],
-                frozen_force: [0.0; 3],
-                rigid_force_sum: [0.0; 3],
-                frozen_force_sum: [0.0; 3],
-                sum_steps: 0,
-                step: 0,
-                rebuilds: 0,
-                force_rebuild: false,
-                ref_rate: 0.0,
-                ref_z0: 0.0,
-                ref_strain: 0.0,
-                ref_steps: 0,
-                rigid_shift: [0.0; 3],
-                rigid_travel: 0.0,
-                rigid_z: [f64::INFINITY, f64::NEG_INFINITY],
-                states_full: false,
-                approach_bound: 0.0,
-                pass_over_apart: true,
-                slabs,
-                hold_bounds: false,
-            },
+            state: StepState::new(rigid, slabs),
             n_particles: n,
         };
         eng.advance(Phase::Init)?;
@@ -1237,11 +1211,9 @@ impl<F: ContactFriction> TeamCtx<'_, F> {
         };
         let rv = open_step(st, dt);
         let par = parity(st.step);
-        // The receivers' wants of the last rebuild were published before a meeting since.
-        st.states_full = false;
         for (k, d) in mine.iter_mut() {
             let m = d.drift(dt, rv, st.ref_strain, st.ref_z0);
-            d.pack(*k, self.outboxes, par, false);
+            d.pack(*k, self.outboxes, par, st.states_full());
             self.max_disp[*k][par].store(m.to_bits(), Ordering::Relaxed);
             self.busy[*k][par].store(pace.busy_ns().to_bits(), Ordering::Relaxed);
         }
@@ -1275,7 +1247,6 @@ impl<F: ContactFriction> TeamCtx<'_, F> {
             let last = s + 1 == n_steps;
             let drift_next = (!last).then_some((st.ref_strain + st.ref_rate * dt, st.ref_z0));
             self.forces(mine, st, &pace, !rebuild, true, last, drift_next);
-            st.states_full = st.ref_steps == 0;
             if !self.sync_step(mine, st, &mut pace, !last) || self.any_error.load(Ordering::Acquire)
             {
                 return;
@@ -1393,7 +1364,7 @@ impl<F: ContactFriction> TeamCtx<'_, F> {
         let par = parity(st.step);
         for (k, d) in mine.iter_mut() {
             if unpack {
-                d.unpack(*k, self.outboxes, par, st.states_full, c.dt, rv);
+                d.unpack(*k, self.outboxes, par, st.states_full(), c.dt, rv);
             }
             d.pair_forces(
                 &self.law,
@@ -1680,6 +1651,41 @@ fn open_step(st: &mut StepState, dt: f64) -> [f64; 3] {
 }
 
 impl StepState {
+    /// The state before the first step: at rest, no rebuild yet, the reference shear off.
+    fn new(rigid: Option<RigidBody>, slabs: Slabs) -> Self {
+        StepState {
+            rigid,
+            rigid_force: [0.0; 3],
+            frozen_force: [0.0; 3],
+            rigid_force_sum: [0.0; 3],
+            frozen_force_sum: [0.0; 3],
+            sum_steps: 0,
+            step: 0,
+            rebuilds: 0,
+            force_rebuild: false,
+            ref_rate: 0.0,
+            ref_z0: 0.0,
+            ref_strain: 0.0,
+            ref_steps: 0,
+            rigid_shift: [0.0; 3],
+            rigid_travel: 0.0,
+            rigid_z: [f64::INFINITY, f64::NEG_INFINITY],
+            approach_bound: 0.0,
+            pass_over_apart: true,
+            slabs,
+            hold_bounds: false,
+        }
+    }
+
+    /// Whether the ghost states of this step hold every mobile grain of the lists or only the
+    /// wanted ones (see [`Outbox`]): all of them for the first step after a rebuild, since
+    /// they are packed at the end of the rebuild's step (or at the start of a run), before
+    /// the receivers' new wants could be read. The sender packs for the next step with
+    /// `ref_steps == 0` and the receiver unpacks with `ref_steps == 1`: the same step.
+    fn states_full(&self) -> bool {
+        self.ref_steps == 1
+    }
+
     /// A bound on the largest squared displacement of the rigid grains since the last rebuild,
     /// relative to the reference shear flow (as `displacement2`), computed alike by every
     /// member from what every member knows: no slab has to publish its rigid grains' maximum
@@ -3273,30 +3279,13 @@ mod tests {
             .collect();
         let z = q.iter().map(|p| p[2]);
         let mut st = StepState {
-            rigid: None,
-            rigid_force: [0.0; 3],
-            frozen_force: [0.0; 3],
-            rigid_force_sum: [0.0; 3],
-            frozen_force_sum: [0.0; 3],
-            sum_steps: 0,
-            step: 0,
-            rebuilds: 0,
-            force_rebuild: false,
             ref_rate: 63.0,
             ref_z0: 0.4e-3,
-            ref_strain: 0.0,
-            ref_steps: 0,
-            rigid_shift: [0.0; 3],
-            rigid_travel: 0.0,
             rigid_z: [
                 z.clone().fold(f64::INFINITY, f64::min),
                 z.fold(f64::NEG_INFINITY, f64::max),
             ],
-            states_full: false,
-            approach_bound: 0.0,
-            pass_over_apart: true,
-            slabs: Slabs::even(geom.lx, 1, 2.0 * geom.halo),
-            hold_bounds: false,
+            ..StepState::new(None, Slabs::even(geom.lx, 1, 2.0 * geom.halo))
         };
         let dt = 2e-6;
         let mut p = q.clone();
