@@ -11,7 +11,7 @@ docs/dem/team-phases-2026-12-13.txt:
 Each run prints, per thread, the milliseconds spent in unpack, pair loop, finish
 (with the next step's drift of the mobile grains), pack (the next step's ghost
 states, packed after finish), rebuild, and wall sums with the wall drift after the
-step's barrier, and the waits at each barrier (p50/p90/p99): `states` (a run's
+step's barrier, the rebuild's parts, and the waits at each barrier (p50/p90/p99): `states` (a run's
 first step only), `step` (the one barrier of every step), `migrants` and `ghosts`
 (rebuilds).
 """
@@ -118,4 +118,59 @@ s=open(p).read()
 s=s.replace("    let t1 = Instant::now();\n","    sweep_dem::team::ALL.lock().unwrap().clear();\n    sweep_dem::team::PHALL.lock().unwrap().clear();\n    let t1 = Instant::now();\n",1)
 i=s.rindex("}")
 s=s[:i]+"    sweep_dem::team::dump_all();\n}\n"
+open(p,'w').write(s)
+
+# The rebuild split into its parts (per thread, ms): history + emigration, the migrants'
+# meeting, immigration + history sort, spatial sort, ghost selection, the ghosts' meeting,
+# ghost reception, build_pairs, choose_wanted (docs/dem.md, tenth session's table).
+p=root+'/crates/dem/src/team.rs'
+s=open(p).read()
+s=s.replace("pub static PHALL:","""thread_local! { pub static RB: std::cell::RefCell<[u64; 10]> = const { std::cell::RefCell::new([0; 10]) }; }
+pub static RBALL: std::sync::Mutex<Vec<[u64; 10]>> = std::sync::Mutex::new(Vec::new());
+pub fn rb(k: usize, t: std::time::Instant) -> std::time::Instant { let n = std::time::Instant::now(); RB.with(|r| r.borrow_mut()[k] += (n - t).as_nanos() as u64); n }
+pub static PHALL:""",1)
+s=s.replace("pub fn collect(t: usize) {","pub fn collect(t: usize) { RB.with(|p| { let mut a = RBALL.lock().unwrap(); while a.len() <= t { a.push([0; 10]); } let mut p = p.borrow_mut(); for i in 0..10 { a[t][i] += p[i]; p[i] = 0; } });",1)
+s=s.replace("pub fn dump_all() {","pub fn dump_all() { for (t, p) in RBALL.lock().unwrap().iter().enumerate() { eprintln!(\"thread {t} rebuild ms: hist+emigrate {:.1} wait_mig {:.1} immigrate+sorthist {:.1} spatial_sort {:.1} select_ghosts {:.1} wait_gh {:.1} receive {:.1} build_pairs {:.1} wanted {:.1}\", p[0] as f64*1e-6, p[1] as f64*1e-6, p[2] as f64*1e-6, p[3] as f64*1e-6, p[4] as f64*1e-6, p[5] as f64*1e-6, p[6] as f64*1e-6, p[7] as f64*1e-6, p[8] as f64*1e-6); }",1)
+open(p,'w').write(s)
+p=root+'/crates/dem/src/engine.rs'
+s=open(p).read()
+rep("""        for (k, d) in mine.iter_mut() {
+            (d.x0, d.x1) = st.slabs.range(*k);""","""        let tq = std::time::Instant::now();
+        for (k, d) in mine.iter_mut() {
+            (d.x0, d.x1) = st.slabs.range(*k);""")
+rep("""        if !self.sync_migrants(mine, pace) {
+            return false;
+        }""","""        let tq = crate::team::rb(0, tq);
+        if !self.sync_migrants(mine, pace) {
+            return false;
+        }
+        let mut tq = crate::team::rb(1, tq);""")
+rep("""            d.sort_history();
+            d.spatial_sort(geom);
+            d.select_ghosts(*k, geom, &st.slabs, &self.outboxes[*k]);""","""            d.sort_history();
+            tq = crate::team::rb(2, tq);
+            d.spatial_sort(geom);
+            tq = crate::team::rb(3, tq);
+            d.select_ghosts(*k, geom, &st.slabs, &self.outboxes[*k]);
+            tq = crate::team::rb(4, tq);""")
+rep("""        if !self.sync_ghosts(mine, pace) {
+            return false;
+        }""","""        if !self.sync_ghosts(mine, pace) {
+            return false;
+        }
+        let mut tq = crate::team::rb(5, tq);""")
+rep("""            d.receive_ghosts(*k, self.outboxes);
+            d.build_pairs(geom);
+            d.choose_wanted(self.outboxes.len());
+            self.outboxes[*k].write_wants().clone_from(&d.wants);""","""            d.receive_ghosts(*k, self.outboxes);
+            tq = crate::team::rb(6, tq);
+            d.build_pairs(geom);
+            tq = crate::team::rb(7, tq);
+            d.choose_wanted(self.outboxes.len());
+            self.outboxes[*k].write_wants().clone_from(&d.wants);
+            tq = crate::team::rb(8, tq);""")
+open(p,'w').write(s)
+p=root+'/crates/dem/examples/bench_shear.rs'
+s=open(p).read()
+s=s.replace("    sweep_dem::team::PHALL.lock().unwrap().clear();\n","    sweep_dem::team::PHALL.lock().unwrap().clear();\n    sweep_dem::team::RBALL.lock().unwrap().clear();\n",1)
 open(p,'w').write(s)
