@@ -575,9 +575,17 @@ impl<F: ContactFriction> Engine<F> {
             cfg.threads.min(n_dom).max(1)
         };
         let pool = if team > 1 {
+            // Member k runs on the pool's thread k (`advance`): pinned to the k-th allowed CPU
+            // when the team has them to itself (`team.rs`, "Affinity").
+            let cpus = crate::team::pinning_plan(&crate::team::allowed_cpus(), team);
             Some(
                 rayon::ThreadPoolBuilder::new()
                     .num_threads(team)
+                    .start_handler(move |k| {
+                        if let Some(&cpu) = cpus.as_ref().and_then(|c| c.get(k)) {
+                            crate::team::pin_current_thread(cpu);
+                        }
+                    })
                     .build()
                     .map_err(|e| DemError::InvalidSetup(format!("thread pool: {e}")))?,
             )

@@ -5,7 +5,8 @@
 use std::path::{Path, PathBuf};
 
 const PHYSICS_ALLOWED: &[&str] = &["thiserror"];
-const DEM_ALLOWED: &[&str] = &["thiserror", "rayon", "sweep-physics"];
+// libc: the team's thread affinity only (`crates/dem/src/team.rs`, "Affinity").
+const DEM_ALLOWED: &[&str] = &["thiserror", "rayon", "sweep-physics", "libc"];
 
 /// Path-like tokens that are forbidden in pure sources (after stripping comments).
 const FORBIDDEN_PATHS: &[&str] = &[
