@@ -1646,15 +1646,7 @@ impl<F: ContactFriction> TeamCtx<'_, F> {
 /// its velocity) and the step's clocks, the body's displacement since the rebuild among them.
 fn open_step(st: &mut StepState, dt: f64) -> [f64; 3] {
     let rv = half_kick(&mut st.rigid, st.rigid_force, dt);
-    st.step += 1;
-    st.ref_strain += st.ref_rate * dt;
-    st.ref_steps += 1;
-    for (ax, &v) in rv.iter().enumerate() {
-        // The same product as each rigid grain's drift (`rigid_drift`).
-        let a = dt * v;
-        st.rigid_shift[ax] += a;
-        st.rigid_travel += a.abs();
-    }
+    st.advance_clocks(rv, dt);
     rv
 }
 
@@ -1682,6 +1674,21 @@ impl StepState {
             pass_over_apart: true,
             slabs,
             hold_bounds: false,
+        }
+    }
+
+    /// Advances the step's clocks: the step count, the reference shear's strain, the steps
+    /// since the rebuild, and the rigid body's displacement since the rebuild by dt v with its
+    /// velocity `rigid_v` (m s⁻¹) for this step, which `rigid_disp2` bounds from.
+    fn advance_clocks(&mut self, rigid_v: [f64; 3], dt: f64) {
+        self.step += 1;
+        self.ref_strain += self.ref_rate * dt;
+        self.ref_steps += 1;
+        for (ax, &v) in rigid_v.iter().enumerate() {
+            // The same product as each rigid grain's drift (`rigid_drift`).
+            let a = dt * v;
+            self.rigid_shift[ax] += a;
+            self.rigid_travel += a.abs();
         }
     }
 
@@ -3304,13 +3311,7 @@ mod tests {
                 0.0,
                 1e-3 * (rng.uniform() - 0.5),
             ];
-            st.ref_strain += st.ref_rate * dt;
-            st.ref_steps += 1;
-            for (ax, &v) in v.iter().enumerate() {
-                let a = dt * v;
-                st.rigid_shift[ax] += a;
-                st.rigid_travel += a.abs();
-            }
+            st.advance_clocks(v, dt);
             let mut exact = 0.0f64;
             for (p, q) in p.iter_mut().zip(&q) {
                 *p = rigid_drift(*p, v, dt);
