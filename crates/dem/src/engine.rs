@@ -45,6 +45,7 @@ use crate::team::SpinBarrier;
 mod kernel;
 mod lanes;
 mod slabs;
+mod stream;
 mod wall_sum;
 use kernel::{PairLanes, TouchFlags};
 use slabs::{Pace, Slabs};
@@ -2068,13 +2069,15 @@ impl Domain {
             }
             let mobile = &sl.indices[..sl.n_states];
             if full {
-                out.extend(mobile.iter().map(|&i| state(i)));
+                stream::fill_streaming(out, mobile.iter().map(|&i| state(i)));
             } else {
                 let wants = outboxes[sl.dest].read_wants();
                 let wanted = wants.get(me).map_or(&[][..], |w| &w[..]);
-                out.extend(wanted.iter().map(|&k| state(mobile[k as usize])));
+                stream::fill_streaming(out, wanted.iter().map(|&k| state(mobile[k as usize])));
             }
         }
+        // Before the guards release the mailbox.
+        stream::publish();
     }
 
     /// Copies the per-step ghost states of the mobile ghosts from the senders (in source

@@ -18,8 +18,10 @@
 //! read after a barrier (`engine.rs`, `team.rs`); migrants arrive in increasing source order, so
 //! the arrival order does not depend on the number of threads.
 
-/// Dynamic state of a ghost, sent every step (SI units).
+/// Dynamic state of a ghost, sent every step (SI units). `repr(C)`: nine `f64` in this order,
+/// which the engine's mailbox writes word by word (`engine/stream.rs`).
 #[derive(Clone, Copy, Debug, PartialEq, Default)]
+#[repr(C)]
 pub struct GhostState {
     /// Position (m), in the owner's frame (not shifted by the periodic image).
     pub pos: [f64; 3],
