@@ -2740,6 +2740,9 @@ impl Domain {
         // doubles (ids below 2³² are exact), compared four at a time with the distances.
         self.cell_pos.clear();
         self.cell_rank.clear();
+        // The cell layers (z) holding a grain that a foreign ghost may take: this slab's wall
+        // grains and their images (`foreign_takes`).
+        let mut wall_layer = vec![false; nz];
         for k in 0..nl {
             let j = self.cell_items[k] as usize;
             let p = self.pos[j];
@@ -2750,6 +2753,9 @@ impl Domain {
             } else {
                 f64::from(self.id[j])
             };
+            if !foreign && self.kind[j] != Kind::Mobile {
+                wall_layer[self.cell_of[j] as usize % nz] = true;
+            }
             self.cell_rank.push(rank);
         }
         // Three rows past the end, so that the search can read candidates four at a time:
@@ -2797,7 +2803,21 @@ impl Domain {
             } else {
                 0..0
             };
-            let (z_lo, z_hi) = (iz.saturating_sub(1), (iz + 1).min(nz - 1));
+            let (mut z_lo, mut z_hi) = (iz.saturating_sub(1), (iz + 1).min(nz - 1));
+            if !owned_i {
+                // A foreign ghost takes wall grains only: the layers at either end of its
+                // window that hold none are not scanned (most foreign ghosts are far from
+                // both walls and scan nothing; ~5 ms of a 2-thread bench's 42 ms of search).
+                while z_lo <= z_hi && !wall_layer[z_lo] {
+                    z_lo += 1;
+                }
+                while z_hi > z_lo && !wall_layer[z_hi] {
+                    z_hi -= 1;
+                }
+                if z_lo > z_hi {
+                    continue;
+                }
+            }
             for dx in -1i32..=1 {
                 let jx = ix as i32 + dx;
                 if jx < 0 || jx >= nx as i32 {

@@ -1307,6 +1307,7 @@ fn run_shear<F: ContactFriction>(
     } else {
         f64::NAN
     };
+    // Every definition's joint distribution, then its marginal product.
     let mut contact_stats: Vec<ContactStatistic> = CONTACT_DEFINITIONS
         .iter()
         .zip(hist.joint.iter())
@@ -1314,19 +1315,31 @@ fn run_shear<F: ContactFriction>(
             definition,
             marginal_product: false,
             counts: h.to_vec(),
-            fit: fit_s2(h),
+            fit: None,
         })
         .collect();
     for (k, &definition) in CONTACT_DEFINITIONS.iter().enumerate() {
         let (is, jf) = (k / CONTACT_FORCES.len(), k % CONTACT_FORCES.len());
-        let counts = marginal_product(&hist.speed[is], &hist.force[jf]);
-        let fit = counts.as_slice().try_into().ok().and_then(fit_s2);
         contact_stats.push(ContactStatistic {
             definition,
             marginal_product: true,
-            counts,
-            fit,
+            counts: marginal_product(&hist.speed[is], &hist.force[jf]),
+            fit: None,
         });
+    }
+    // The 16 fits of eq. (S2) (~0.3 ms each, 1% of a 2-thread bench) shared by the engine's
+    // threads; each is a function of its counts alone, so who fits it changes no bit.
+    let fits = eng.on_team(|k, n| {
+        contact_stats
+            .iter()
+            .enumerate()
+            .skip(k)
+            .step_by(n)
+            .map(|(i, c)| (i, c.counts.as_slice().try_into().ok().and_then(fit_s2)))
+            .collect::<Vec<_>>()
+    });
+    for (i, fit) in fits.into_iter().flatten() {
+        contact_stats[i].fit = fit;
     }
     let contact_fit = contact_stats
         .iter()
