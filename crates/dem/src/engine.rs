@@ -2343,19 +2343,13 @@ impl Domain {
             } else {
                 self.swap_owned(i, last);
             }
-            self.id.pop();
-            self.kind.pop();
-            self.rad.pop();
-            self.inv_m.pop();
-            self.inv_i.pop();
-            self.pos.pop();
-            self.vel.pop();
-            self.omg.pop();
-            self.bin_x.pop();
-            self.ft.pop();
-            self.pos0.pop();
-            self.frozen_z = None;
+            // The leaving grain is now the last owned one: drop it from every owned array
+            // (`ft` and `pos0` hold owned grains only).
             self.n_owned -= 1;
+            self.truncate_to_owned();
+            self.ft.truncate(self.n_owned);
+            self.pos0.truncate(self.n_owned);
+            self.frozen_z = None;
         }
     }
 
