@@ -19,12 +19,18 @@ fn main() {
     };
     let scale: f64 = args.get(2).and_then(|s| s.parse().ok()).unwrap_or(1.0);
     let seed: u64 = args.get(3).and_then(|s| s.parse().ok()).unwrap_or(1);
+    // ΔL given (as from tribology) or, with "fit", fitted.
+    let delta_l: Option<f64> = match args.get(4).map(String::as_str) {
+        Some("fit") => None,
+        Some(v) => v.parse().ok(),
+        None => Some(0.9),
+    };
     for name in names {
         let x = Hidden::documented_strength(name).unwrap_or(0.0) * scale;
         let h = Hidden::from_name(name, x).unwrap();
         let pts = synth_rheology(h, &TruthMaterial::default(), &Campaign::default(), seed);
         let t0 = std::time::Instant::now();
-        let (_, d) = diagnose_rheology(pts, BaseKind::MeanField, 0.9, false).unwrap();
+        let (_, d) = diagnose_rheology(pts, BaseKind::MeanField, delta_l, false).unwrap();
         println!(
             "== truth {name} x={x} -> {} ({:.2}s) chi2/dof {:.3}->{:.3} cv {:.3}->{:.3}",
             d.mechanism,
@@ -42,7 +48,12 @@ fn main() {
                 .collect::<Vec<_>>()
         );
         for c in &d.candidates {
-            println!("   {:24} val {:10.4} ci [{:.4}, {:.4}] dchi2 {:8.2} dAICc {:8.2} dcv {:+.4} p {:.2e} {}", c.name, c.value, c.ci95[0], c.ci95[1], c.delta_chi2, c.delta_aicc, c.delta_cv, c.p_value, c.verdict);
+            println!(
+                "   {:24} val {:10.4} ci [{:.4}, {:.4}] dchi2 {:8.2} (scaled {:8.2}) explained {:.2} dcv {:+.4}+-{:.4} p {:.2e} {}",
+                c.name, c.value, c.ci95[0], c.ci95[1], c.delta_chi2, c.delta_chi2_scaled,
+                c.gate.explained, c.delta_cv_mse, c.delta_cv_se, c.p_value, c.verdict
+            );
         }
+        println!("   {}", d.statement);
     }
 }

@@ -1,6 +1,8 @@
 //! The diagnosis loop, generic over a [`Problem`] (flow curves or four-ball data): calibrate the
-//! base model, fit every candidate mechanism, rank by AICc and leave-one-level-out
-//! cross-validation, accept at most one, and give its parameter with a 95 % interval.
+//! base model, locate its mismatch, fit every candidate mechanism, test each (scaled
+//! likelihood ratio, cross-validation with its error, plausibility, the goodness-of-fit gate of
+//! [`crate::verdict`]), and answer with one mechanism and its 95 % interval, `none` (the base
+//! is adequate) or `unexplained` (it is not, and no candidate explains why).
 
 use std::collections::BTreeMap;
 
@@ -9,7 +11,10 @@ use serde::Serialize;
 use crate::error::{DiagnoseError, Result};
 use crate::lm::{self, FitResult, LmOptions, ParamSpec};
 use crate::locate::MismatchRow;
-use crate::stats::{chi2_sf, chibar2_pvalue};
+use crate::verdict::{
+    cv_difference, gate, gof_pvalue, lrt_pvalue, overdispersion, FoldErrors, Gate, GateInput,
+    CV_SE_MULTIPLE, GOF_ALPHA,
+};
 
 /// Family-wise false-positive level of the acceptance test, split over the candidates
 /// (Bonferroni): a null data set passes any one candidate's likelihood-ratio test with
@@ -20,20 +25,20 @@ pub const FAMILY_ALPHA: f64 = 0.01;
 #[derive(Clone, Debug)]
 pub struct Candidate {
     pub name: String,
-    /// Internal (fitted) parameter; its null value is 0.
-    pub spec: ParamSpec,
-    /// Whether the null value 0 lies on the boundary (one-sided: χ̄² mixture) or inside
-    /// (two-sided: χ²₁).
+    /// Internal (fitted) parameters: the strength first (null value 0), then shape parameters.
+    pub specs: Vec<ParamSpec>,
+    /// Whether the strength's null value 0 lies on the boundary (one-sided: χ̄² mixture) or
+    /// inside (two-sided).
     pub one_sided: bool,
-    /// Name and unit of the reported parameter, and its plausible range.
+    /// Name and unit of the reported strength, and its plausible range.
     pub reported: String,
     pub unit: String,
     pub plausible: (f64, f64),
     pub physics: String,
     pub reveal: String,
-    /// Starting values of the internal parameter for the multi-start fit.
-    pub starts: Vec<f64>,
-    /// Internal → reported transform.
+    /// Starting values of the internal parameters for the multi-start fit.
+    pub starts: Vec<Vec<f64>>,
+    /// Internal → reported strength.
     pub to_reported: fn(f64) -> f64,
     /// None when the mechanism can be fitted; otherwise why not.
     pub not_applicable: Option<String>,
@@ -52,10 +57,15 @@ pub trait Problem: Sync {
     fn base_starts(&self, idx: &[usize]) -> Vec<Vec<f64>>;
     fn candidates(&self) -> Vec<Candidate>;
     /// Error-normalised residuals of the points `idx` (observables in order per point); `mech`
-    /// indexes [`Problem::candidates`], its parameter is `theta[base_len]`.
+    /// indexes [`Problem::candidates`], its parameters follow the base's in `theta`.
     fn residuals(&self, theta: &[f64], mech: Option<usize>, idx: &[usize]) -> Result<Vec<f64>>;
     /// Cross-validation folds: (label, held-out point indices).
     fn folds(&self) -> Vec<(String, Vec<usize>)>;
+    /// Degrees of freedom of the error estimate when the errors were estimated from the data's
+    /// own scatter; `None` when they were given.
+    fn error_dof(&self) -> Option<usize> {
+        None
+    }
 }
 
 /// A fitted parameter.
@@ -71,22 +81,43 @@ pub struct CandidateScore {
     pub name: String,
     pub parameter: String,
     pub unit: String,
-    /// Reported value and Wald 95 % interval (transformed from the internal parameter).
+    /// Reported strength and Wald 95 % interval (transformed from the internal parameter).
     pub value: f64,
     pub ci95: [f64; 2],
+    /// The shape parameters (internal names) with their standard errors.
+    pub shape: BTreeMap<String, ParamValue>,
     pub chi2: f64,
     pub delta_chi2: f64,
+    /// Δχ² divided by the candidate's own overdispersion max(1, χ²/dof).
+    pub delta_chi2_scaled: f64,
     pub delta_aicc: f64,
     /// Held-out normalised RMSE minus the base model's (negative = better).
     pub delta_cv: f64,
+    /// Held-out mean-square difference (candidate − base) and its fold-to-fold standard error.
+    pub delta_cv_mse: f64,
+    pub delta_cv_se: f64,
     pub heldout_rmse: f64,
     pub p_value: f64,
     pub plausible: bool,
+    /// The goodness-of-fit gate: excess χ² explained and structure left.
+    pub gate: Gate,
     pub accepted: bool,
     /// Why accepted or rejected, in words.
     pub verdict: String,
     #[serde(skip)]
     pub theta: Vec<f64>,
+}
+
+/// Where the base model fails when no candidate explains it.
+#[derive(Clone, Debug, Serialize)]
+pub struct Unexplained {
+    /// The flagged structure tests, with where the mismatch is largest.
+    pub located: Vec<String>,
+    /// The candidate that explains most of the excess χ², and how much.
+    pub best_candidate: String,
+    pub best_fraction_explained: f64,
+    /// Why the best candidate was not accepted.
+    pub best_verdict: String,
 }
 
 /// The result of the loop (the JSON report; schema in `docs/diagnose.md`).
@@ -96,7 +127,8 @@ pub struct Diagnosis {
     pub model: String,
     pub n_points: usize,
     pub n_residuals: usize,
-    /// `"none"` or the accepted mechanism.
+    /// The accepted mechanism, `"none"` (the base model is adequate) or `"unexplained"` (it is
+    /// not, and no candidate explains the mismatch).
     pub mechanism: String,
     /// The accepted mechanism's parameter: {name: {value, ci95, unit, stderr_internal}}; empty for none.
     pub parameters: BTreeMap<String, serde_json::Value>,
@@ -111,6 +143,11 @@ pub struct Diagnosis {
     pub dof_after: usize,
     pub chi2_dof_before: f64,
     pub chi2_dof_after: f64,
+    /// p-value of the base model's goodness of fit (χ², or F when the errors were estimated).
+    pub gof_p_value: f64,
+    /// Whether the base model misfits (χ² or located structure) beyond the noise.
+    pub base_inadequate: bool,
+    pub unexplained: Option<Unexplained>,
     /// Leave-one-level-out RMS of the held-out error-normalised residuals.
     pub heldout_rmse_before: f64,
     pub heldout_rmse_after: f64,
@@ -154,7 +191,7 @@ pub fn fit_base(pb: &dyn Problem, idx: &[usize], warm: Option<&[f64]>) -> Result
     if let Some(w) = warm {
         return lm::fit("base", f, w, &specs, opts(100));
     }
-    // Screen the starts by χ², refine the three best briefly, then converge the best.
+    // Screen the starts by χ², refine the four best briefly, then converge the best.
     let mut scored: Vec<(f64, Vec<f64>)> = pb
         .base_starts(idx)
         .into_iter()
@@ -180,8 +217,8 @@ pub fn fit_base(pb: &dyn Problem, idx: &[usize], warm: Option<&[f64]>) -> Result
     lm::fit("base", f, &best.theta, &specs, opts(300))
 }
 
-/// Fits base + candidate `m` on `idx`, from the base optimum and several starts of the extra
-/// parameter (or one warm start).
+/// Fits base + candidate `m` on `idx`, from the base optimum and several starts of the
+/// mechanism's parameters (or one warm start).
 pub fn fit_mech(
     pb: &dyn Problem,
     m: usize,
@@ -191,15 +228,15 @@ pub fn fit_mech(
     warm: Option<&[f64]>,
 ) -> Result<FitResult> {
     let mut specs = pb.base_specs();
-    specs.push(cand.spec.clone());
+    specs.extend(cand.specs.iter().cloned());
     let f = |t: &[f64]| pb.residuals(t, Some(m), idx);
     if let Some(w) = warm {
         return lm::fit(&cand.name, f, w, &specs, opts(100));
     }
     let mut best: Option<FitResult> = None;
-    for &x0 in &cand.starts {
+    for x0 in &cand.starts {
         let mut t0 = base_theta.to_vec();
-        t0.push(x0);
+        t0.extend_from_slice(x0);
         if let Ok(fr) = lm::fit(&cand.name, f, &t0, &specs, opts(150)) {
             if best.as_ref().is_none_or(|b| fr.chi2 < b.chi2) {
                 best = Some(fr);
@@ -212,16 +249,16 @@ pub fn fit_mech(
     })
 }
 
-/// Held-out residuals over all folds for the base model (`mech` None) or a candidate.
+/// Held-out squared errors per fold for the base model (`mech` None) or a candidate.
 fn cross_validate(
     pb: &dyn Problem,
     folds: &[(String, Vec<usize>)],
     mech: Option<(usize, &Candidate)>,
     full_theta: &[f64],
-) -> Result<f64> {
+) -> Result<FoldErrors> {
     let n = pb.n_points();
-    let mut ss = 0.0;
-    let mut cnt = 0usize;
+    let kb = pb.base_specs().len();
+    let mut out = FoldErrors::default();
     for (_, held) in folds {
         let mut is_held = vec![false; n];
         for &k in held {
@@ -230,24 +267,13 @@ fn cross_validate(
         let train: Vec<usize> = (0..n).filter(|k| !is_held[*k]).collect();
         let fr = match mech {
             None => fit_base(pb, &train, Some(full_theta))?,
-            Some((m, c)) => fit_mech(
-                pb,
-                m,
-                c,
-                &full_theta[..full_theta.len() - 1],
-                &train,
-                Some(full_theta),
-            )?,
+            Some((m, c)) => fit_mech(pb, m, c, &full_theta[..kb], &train, Some(full_theta))?,
         };
         let r = pb.residuals(&fr.theta, mech.map(|(m, _)| m), held)?;
-        ss += r.iter().map(|v| v * v).sum::<f64>();
-        cnt += r.len();
+        out.ss.push(r.iter().map(|v| v * v).sum::<f64>());
+        out.n.push(r.len());
     }
-    Ok(if cnt > 0 {
-        (ss / cnt as f64).sqrt()
-    } else {
-        f64::NAN
-    })
+    Ok(out)
 }
 
 fn params_map(names: &[ParamSpec], fr: &FitResult) -> BTreeMap<String, ParamValue> {
@@ -268,44 +294,52 @@ fn params_map(names: &[ParamSpec], fr: &FitResult) -> BTreeMap<String, ParamValu
 
 /// Reported value and 95 % interval from the internal estimate and its standard error.
 fn reported_interval(c: &Candidate, x: f64, se: f64) -> (f64, [f64; 2]) {
-    let lo = (x - 1.959_964 * se).max(c.spec.lo);
-    let hi = (x + 1.959_964 * se).min(c.spec.hi);
+    let s = &c.specs[0];
+    let lo = (x - 1.959_964 * se).max(s.lo);
+    let hi = (x + 1.959_964 * se).min(s.hi);
     let (a, b) = ((c.to_reported)(lo), (c.to_reported)(hi));
     ((c.to_reported)(x), [a.min(b), a.max(b)])
 }
 
-/// Profile-likelihood 95 % interval of the internal parameter of candidate `m`: the set where
-/// χ²(x) − χ²_min ≤ 3.84 with all base parameters refitted at each x.
+/// Profile-likelihood 95 % interval of the strength of candidate `m`: the set where
+/// χ²(x) − χ²_min ≤ 3.84 φ̂ (φ̂ the fit's overdispersion) with the base and shape parameters
+/// refitted at each x.
 pub fn profile_interval(
     pb: &dyn Problem,
     m: usize,
     c: &Candidate,
     fr: &FitResult,
 ) -> Result<[f64; 2]> {
-    let p = fr.theta.len() - 1;
     let all: Vec<usize> = (0..pb.n_points()).collect();
-    let specs = pb.base_specs();
+    let kb = pb.base_specs().len();
+    let mut specs = pb.base_specs();
+    specs.extend(c.specs[1..].iter().cloned());
+    let s0 = &c.specs[0];
+    // θ without the strength: base, then shape parameters.
+    let drop = |t: &[f64]| [&t[..kb], &t[kb + 1..]].concat();
     let chi_at = |x: f64, warm: &[f64]| -> Result<(f64, Vec<f64>)> {
         let f = |t: &[f64]| {
-            let mut tt = t.to_vec();
+            let mut tt = t[..kb].to_vec();
             tt.push(x);
+            tt.extend_from_slice(&t[kb..]);
             pb.residuals(&tt, Some(m), &all)
         };
         let r = lm::fit(&c.name, f, warm, &specs, opts(60))?;
         Ok((r.chi2, r.theta))
     };
-    let x_hat = fr.theta[p];
-    let target = fr.chi2 + crate::stats::CHI2_1_95;
-    let se = fr.stderr(p).max(1e-6 * c.spec.scale);
-    let mut out = [c.spec.lo, c.spec.hi];
+    let dof = (pb.n_points() * pb.observables().len()).saturating_sub(fr.theta.len());
+    let x_hat = fr.theta[kb];
+    let target = fr.chi2 + crate::stats::CHI2_1_95 * overdispersion(fr.chi2, dof);
+    let se = fr.stderr(kb).max(1e-6 * s0.scale);
+    let mut out = [s0.lo, s0.hi];
     for (side, dir) in [(0usize, -1.0f64), (1, 1.0)] {
-        let bound = if dir < 0.0 { c.spec.lo } else { c.spec.hi };
+        let bound = if dir < 0.0 { s0.lo } else { s0.hi };
         let mut inner = x_hat;
-        let mut warm = fr.theta[..p].to_vec();
+        let mut warm = drop(&fr.theta);
         let mut step = 2.0 * se;
         let mut outer = None;
         for _ in 0..8 {
-            let x = (inner + dir * step).clamp(c.spec.lo, c.spec.hi);
+            let x = (inner + dir * step).clamp(s0.lo, s0.hi);
             let (chi, th) = chi_at(x, &warm)?;
             if chi > target {
                 outer = Some(x);
@@ -340,89 +374,206 @@ pub fn profile_interval(
 /// Turns the residuals of a fit (θ, accepted candidate) into mismatch rows.
 pub type Locator<'a> = &'a dyn Fn(&[f64], Option<usize>, &[f64]) -> Result<Vec<MismatchRow>>;
 
-/// Runs the whole loop. `locate` turns residuals of a fit into mismatch rows.
-pub fn run(pb: &dyn Problem, locate: Locator<'_>, profile: bool) -> Result<Diagnosis> {
+/// The base fit and what the candidates are judged against.
+struct Baseline {
+    fit: FitResult,
+    kb: usize,
+    nres: usize,
+    dof: usize,
+    cv: FoldErrors,
+    mismatch: Vec<MismatchRow>,
+    inadequate: bool,
+    gof_p: f64,
+}
+
+/// Fits candidate `m` and scores it against the baseline.
+fn score(
+    pb: &dyn Problem,
+    locate: Locator<'_>,
+    folds: &[(String, Vec<usize>)],
+    base: &Baseline,
+    m: usize,
+    c: &Candidate,
+) -> Result<(CandidateScore, FitResult)> {
+    let kb = base.kb;
+    let k = c.specs.len();
+    let fr = fit_mech(
+        pb,
+        m,
+        c,
+        &base.fit.theta,
+        &(0..pb.n_points()).collect::<Vec<_>>(),
+        None,
+    )?;
+    let dchi = (base.fit.chi2 - fr.chi2).max(0.0);
+    let dof = base.nres.saturating_sub(kb + k);
+    let scaled = dchi / overdispersion(fr.chi2, dof);
+    let cv = cross_validate(pb, folds, Some((m, c)), &fr.theta)?;
+    let (d_mse, d_se) = cv_difference(&cv, &base.cv);
+    let x = fr.theta[kb];
+    let (value, ci95) = reported_interval(c, x, fr.stderr(kb));
+    let plausible = value >= c.plausible.0 && value <= c.plausible.1 && x < c.specs[0].hi * 0.999;
+    let after = locate(&fr.theta, Some(m), &fr.residuals)?;
+    let g = gate(&GateInput {
+        base_inadequate: base.inadequate,
+        chi2_base: base.fit.chi2,
+        dof_base: base.dof,
+        chi2_cand: fr.chi2,
+        gof_cand: gof_pvalue(fr.chi2, dof, pb.error_dof()),
+        before: &base.mismatch,
+        after: &after,
+    });
+    let shape = c.specs[1..]
+        .iter()
+        .enumerate()
+        .map(|(j, s)| {
+            let v = ParamValue {
+                value: fr.theta[kb + 1 + j],
+                stderr: fr.stderr(kb + 1 + j),
+            };
+            (s.name.clone(), v)
+        })
+        .collect();
+    let s = CandidateScore {
+        name: c.name.clone(),
+        parameter: c.reported.clone(),
+        unit: c.unit.clone(),
+        value,
+        ci95,
+        shape,
+        chi2: fr.chi2,
+        delta_chi2: dchi,
+        delta_chi2_scaled: scaled,
+        delta_aicc: aicc(fr.chi2, kb + k, base.nres) - aicc(base.fit.chi2, kb, base.nres),
+        delta_cv: cv.rmse() - base.cv.rmse(),
+        delta_cv_mse: d_mse,
+        delta_cv_se: d_se,
+        heldout_rmse: cv.rmse(),
+        p_value: lrt_pvalue(scaled, k, c.one_sided),
+        plausible,
+        gate: g,
+        accepted: false,
+        verdict: String::new(),
+        theta: fr.theta.clone(),
+    };
+    Ok((s, fr))
+}
+
+/// Why a candidate fails, in words (empty: it passes every test).
+fn rejections(s: &CandidateScore, alpha: f64) -> Vec<String> {
+    let mut why = Vec::new();
+    if s.p_value >= alpha {
+        why.push(format!("scaled LRT p = {:.3e} >= {:.3e}", s.p_value, alpha));
+    }
+    // NaN (no folds) counts as not improved.
+    let improved = s.delta_cv_mse + CV_SE_MULTIPLE * s.delta_cv_se < 0.0;
+    if !improved {
+        why.push(format!(
+            "held-out error not improved beyond its scatter (delta_mse = {:+.3} +- {:.3})",
+            s.delta_cv_mse, s.delta_cv_se
+        ));
+    }
+    if !s.plausible {
+        why.push(format!(
+            "{} = {:.4} outside the plausible range",
+            s.parameter, s.value
+        ));
+    }
+    if !s.gate.passed {
+        let mut g = format!(
+            "explains {:.0}% of the excess chi2",
+            100.0 * s.gate.explained
+        );
+        if !s.gate.structure_left.is_empty() {
+            g += &format!(
+                " and leaves the located mismatch ({})",
+                s.gate.structure_left.join(", ")
+            );
+        }
+        why.push(g);
+    }
+    why
+}
+
+/// Fits the base model, cross-validates it and locates its mismatch.
+fn baseline(
+    pb: &dyn Problem,
+    locate: Locator<'_>,
+    folds: &[(String, Vec<usize>)],
+) -> Result<Baseline> {
     let n = pb.n_points();
     let all: Vec<usize> = (0..n).collect();
     let nres = n * pb.observables().len();
-    let base_specs = pb.base_specs();
-    let kb = base_specs.len();
-    let base = fit_base(pb, &all, None)?;
+    let kb = pb.base_specs().len();
+    let fit = fit_base(pb, &all, None)?;
+    let cv = cross_validate(pb, folds, None, &fit.theta)?;
+    let mismatch = locate(&fit.theta, None, &fit.residuals)?;
+    let dof = nres.saturating_sub(kb);
+    let gof_p = gof_pvalue(fit.chi2, dof, pb.error_dof());
+    let inadequate = gof_p < GOF_ALPHA || mismatch.iter().any(|r| r.significant);
+    Ok(Baseline {
+        fit,
+        kb,
+        nres,
+        dof,
+        cv,
+        mismatch,
+        inadequate,
+        gof_p,
+    })
+}
+
+/// Runs the whole loop. `locate` turns residuals of a fit into mismatch rows.
+pub fn run(pb: &dyn Problem, locate: Locator<'_>, profile: bool) -> Result<Diagnosis> {
     let folds = pb.folds();
-    let cv_base = cross_validate(pb, &folds, None, &base.theta)?;
+    let base = baseline(pb, locate, &folds)?;
     let cands = pb.candidates();
     let usable: Vec<usize> = (0..cands.len())
         .filter(|k| cands[*k].not_applicable.is_none())
         .collect();
     let alpha = FAMILY_ALPHA / usable.len().max(1) as f64;
-    let aicc_base = aicc(base.chi2, kb, nres);
     let mut scores = Vec::new();
     let mut fits = Vec::new();
     for &m in &usable {
-        let c = &cands[m];
-        let fr = fit_mech(pb, m, c, &base.theta, &all, None)?;
-        let dchi = (base.chi2 - fr.chi2).max(0.0);
-        let p_value = if c.one_sided {
-            chibar2_pvalue(dchi)
-        } else {
-            chi2_sf(dchi, 1.0)
-        };
-        let cv = cross_validate(pb, &folds, Some((m, c)), &fr.theta)?;
-        let x = fr.theta[kb];
-        let (value, ci95) = reported_interval(c, x, fr.stderr(kb));
-        let plausible = value >= c.plausible.0 && value <= c.plausible.1 && x < c.spec.hi * 0.999;
-        scores.push(CandidateScore {
-            name: c.name.clone(),
-            parameter: c.reported.clone(),
-            unit: c.unit.clone(),
-            value,
-            ci95,
-            chi2: fr.chi2,
-            delta_chi2: dchi,
-            delta_aicc: aicc(fr.chi2, kb + 1, nres) - aicc_base,
-            delta_cv: cv - cv_base,
-            heldout_rmse: cv,
-            p_value,
-            plausible,
-            accepted: false,
-            verdict: String::new(),
-            theta: fr.theta.clone(),
-        });
+        let (s, fr) = score(pb, locate, &folds, &base, m, &cands[m])?;
+        scores.push(s);
         fits.push((m, fr));
     }
-    // Acceptance: all three tests; among the passing ones the lowest AICc wins.
+    // Acceptance: every test; among the passing ones the lowest AICc wins.
     let mut best: Option<usize> = None;
     for (k, s) in scores.iter_mut().enumerate() {
-        let mut why = Vec::new();
-        if s.p_value >= alpha {
-            why.push(format!("LRT p = {:.3e} >= {:.3e}", s.p_value, alpha));
-        }
-        if s.delta_cv >= 0.0 {
-            why.push(format!(
-                "held-out error not improved (delta_cv = {:+.3})",
-                s.delta_cv
-            ));
-        }
-        if !s.plausible {
-            why.push(format!(
-                "{} = {:.4} outside the plausible range",
-                s.parameter, s.value
-            ));
-        }
+        let why = rejections(s, alpha);
         if why.is_empty() {
             s.verdict = "passes all tests".into();
-            if best.is_none_or(|b: usize| s.delta_aicc < fits_aicc(&fits, b, kb, nres, &base)) {
+            if best.is_none_or(|b| s.delta_aicc < fits_aicc(&fits, b, &base)) {
                 best = Some(k);
             }
         } else {
             s.verdict = format!("rejected: {}", why.join("; "));
         }
     }
-    let n_passing = scores
-        .iter()
-        .filter(|s| s.verdict == "passes all tests")
-        .count();
-    let mismatch = locate(&base.theta, None, &base.residuals)?;
+    let mut d = empty_diagnosis(pb, &base, &cands, &folds, alpha);
+    match best {
+        Some(k) => accept(pb, locate, &mut d, &mut scores, &fits, &cands, k, profile)?,
+        None => conclude_without(&mut d, &base, &scores, &cands, &usable),
+    }
+    d.candidates = scores;
+    Ok(d)
+}
+
+fn fits_aicc(fits: &[(usize, FitResult)], k: usize, base: &Baseline) -> f64 {
+    let kk = fits[k].1.theta.len();
+    aicc(fits[k].1.chi2, kk, base.nres) - aicc(base.fit.chi2, base.kb, base.nres)
+}
+
+/// The diagnosis before any decision: the base model's figures.
+fn empty_diagnosis(
+    pb: &dyn Problem,
+    base: &Baseline,
+    cands: &[Candidate],
+    folds: &[(String, Vec<usize>)],
+    alpha: f64,
+) -> Diagnosis {
     let not_applicable = cands
         .iter()
         .filter_map(|c| {
@@ -434,127 +585,163 @@ pub fn run(pb: &dyn Problem, locate: Locator<'_>, profile: bool) -> Result<Diagn
             })
         })
         .collect();
-    let dof_before = nres.saturating_sub(kb);
-    let mut d = Diagnosis {
+    let chi2_dof = base.fit.chi2 / base.dof.max(1) as f64;
+    Diagnosis {
         kind: pb.kind().into(),
         model: pb.model_label(),
-        n_points: n,
-        n_residuals: nres,
+        n_points: pb.n_points(),
+        n_residuals: base.nres,
         mechanism: "none".into(),
         parameters: BTreeMap::new(),
-        base_parameters: params_map(&base_specs, &base),
+        base_parameters: params_map(&pb.base_specs(), &base.fit),
         improved_parameters: BTreeMap::new(),
-        mismatch: mismatch.clone(),
-        mismatch_after: mismatch,
-        chi2_before: base.chi2,
-        chi2_after: base.chi2,
-        dof_before,
-        dof_after: dof_before,
-        chi2_dof_before: base.chi2 / dof_before.max(1) as f64,
-        chi2_dof_after: base.chi2 / dof_before.max(1) as f64,
-        heldout_rmse_before: cv_base,
-        heldout_rmse_after: cv_base,
+        mismatch: base.mismatch.clone(),
+        mismatch_after: base.mismatch.clone(),
+        chi2_before: base.fit.chi2,
+        chi2_after: base.fit.chi2,
+        dof_before: base.dof,
+        dof_after: base.dof,
+        chi2_dof_before: chi2_dof,
+        chi2_dof_after: chi2_dof,
+        gof_p_value: base.gof_p,
+        base_inadequate: base.inadequate,
+        unexplained: None,
+        heldout_rmse_before: base.cv.rmse(),
+        heldout_rmse_after: base.cv.rmse(),
         candidates: Vec::new(),
         not_applicable,
         folds: folds.iter().map(|f| f.0.clone()).collect(),
         alpha_per_candidate: alpha,
         statement: String::new(),
-        theta_before: base.theta.clone(),
-        theta_after: base.theta.clone(),
+        theta_before: base.fit.theta.clone(),
+        theta_after: base.fit.theta.clone(),
         accepted_index: None,
-    };
-    if let Some(k) = best {
-        let (m, fr) = &fits[k];
-        let c = &cands[*m];
-        scores[k].accepted = true;
-        let x = fr.theta[kb];
-        let (value, wald) = reported_interval(c, x, fr.stderr(kb));
-        let mut ci = wald;
-        let mut method = "wald";
-        if profile {
-            let pi = profile_interval(pb, *m, c, fr)?;
-            let (a, b) = ((c.to_reported)(pi[0]), (c.to_reported)(pi[1]));
-            ci = [a.min(b), a.max(b)];
-            method = "profile_likelihood";
-        }
-        scores[k].ci95 = ci;
-        let mut specs = base_specs.clone();
-        specs.push(c.spec.clone());
-        d.mechanism = c.name.clone();
-        d.parameters.insert(
-            c.reported.clone(),
-            serde_json::json!({
-                "value": value,
-                "ci95": ci,
-                "ci95_wald": wald,
-                "interval_method": method,
-                "unit": c.unit,
-                "internal_name": c.spec.name,
-                "internal_value": x,
-                "internal_stderr": fr.stderr(kb),
-            }),
-        );
-        d.improved_parameters = params_map(&specs, fr);
-        d.chi2_after = fr.chi2;
-        d.dof_after = nres.saturating_sub(kb + 1);
-        d.chi2_dof_after = fr.chi2 / d.dof_after.max(1) as f64;
-        d.heldout_rmse_after = scores[k].heldout_rmse;
-        d.mismatch_after = locate(&fr.theta, Some(*m), &fr.residuals)?;
-        d.theta_after = fr.theta.clone();
-        d.accepted_index = Some(*m);
-        d.statement = format!(
-            "{} accepted: {} = {:.4} {} (95% CI {:.4} to {:.4}); chi2/dof {:.3} -> {:.3}; held-out RMSE {:.3} -> {:.3}{}. Physics: {}.",
-            c.name,
-            c.reported,
-            value,
-            c.unit,
-            ci[0],
-            ci[1],
-            d.chi2_dof_before,
-            d.chi2_dof_after,
-            d.heldout_rmse_before,
-            d.heldout_rmse_after,
-            if n_passing > 1 {
-                format!(" ({} candidates passed; chosen by lowest AICc)", n_passing)
-            } else {
-                String::new()
-            },
-            c.physics
-        );
-    } else {
-        let reveal: Vec<String> = usable
-            .iter()
-            .map(|&m| format!("{}: {}", cands[m].name, cands[m].reveal))
-            .collect();
-        let misfit = chi2_sf(d.chi2_before, d.dof_before as f64) < 0.01;
-        let quality = if misfit {
-            format!(
-                "the base model misfits beyond the noise (chi2/dof {:.3}; see the mismatch table) but no mechanism of the library explains it",
-                d.chi2_dof_before
-            )
-        } else {
-            format!(
-                "the base model is adequate within the noise (chi2/dof {:.3})",
-                d.chi2_dof_before
-            )
-        };
-        d.statement = format!(
-            "none: no mechanism passes the likelihood-ratio test (alpha {:.3e} each), improves the held-out error and is physically plausible; {}. An effect outside the sampled range would show in: {}.",
-            alpha,
-            quality,
-            reveal.join("; ")
-        );
     }
-    d.candidates = scores;
-    Ok(d)
 }
 
-fn fits_aicc(
+/// Records the accepted candidate `k` (interval, improved fit, mismatch after, statement).
+#[allow(clippy::too_many_arguments)]
+fn accept(
+    pb: &dyn Problem,
+    locate: Locator<'_>,
+    d: &mut Diagnosis,
+    scores: &mut [CandidateScore],
     fits: &[(usize, FitResult)],
+    cands: &[Candidate],
     k: usize,
-    kb: usize,
-    nres: usize,
-    base: &FitResult,
-) -> f64 {
-    aicc(fits[k].1.chi2, kb + 1, nres) - aicc(base.chi2, kb, nres)
+    profile: bool,
+) -> Result<()> {
+    let n_passing = scores
+        .iter()
+        .filter(|s| s.verdict == "passes all tests")
+        .count();
+    let (m, fr) = &fits[k];
+    let c = &cands[*m];
+    let kb = d.theta_before.len();
+    scores[k].accepted = true;
+    let x = fr.theta[kb];
+    let (value, wald) = reported_interval(c, x, fr.stderr(kb));
+    let (ci, method) = if profile {
+        let pi = profile_interval(pb, *m, c, fr)?;
+        let (a, b) = ((c.to_reported)(pi[0]), (c.to_reported)(pi[1]));
+        ([a.min(b), a.max(b)], "profile_likelihood")
+    } else {
+        (wald, "wald")
+    };
+    scores[k].ci95 = ci;
+    let mut specs = pb.base_specs();
+    specs.extend(c.specs.iter().cloned());
+    d.mechanism = c.name.clone();
+    d.parameters.insert(
+        c.reported.clone(),
+        serde_json::json!({
+            "value": value,
+            "ci95": ci,
+            "ci95_wald": wald,
+            "interval_method": method,
+            "unit": c.unit,
+            "internal_name": c.specs[0].name,
+            "internal_value": x,
+            "internal_stderr": fr.stderr(kb),
+        }),
+    );
+    d.improved_parameters = params_map(&specs, fr);
+    d.chi2_after = fr.chi2;
+    d.dof_after = d.n_residuals.saturating_sub(fr.theta.len());
+    d.chi2_dof_after = fr.chi2 / d.dof_after.max(1) as f64;
+    d.heldout_rmse_after = scores[k].heldout_rmse;
+    d.mismatch_after = locate(&fr.theta, Some(*m), &fr.residuals)?;
+    d.theta_after = fr.theta.clone();
+    d.accepted_index = Some(*m);
+    d.statement = format!(
+        "{} accepted: {} = {:.4} {} (95% CI {:.4} to {:.4}); chi2/dof {:.3} -> {:.3}; held-out RMSE {:.3} -> {:.3}{}. Physics: {}.",
+        c.name, c.reported, value, c.unit, ci[0], ci[1], d.chi2_dof_before, d.chi2_dof_after,
+        d.heldout_rmse_before, d.heldout_rmse_after,
+        if n_passing > 1 {
+            format!(" ({n_passing} candidates passed; chosen by lowest AICc)")
+        } else {
+            String::new()
+        },
+        c.physics
+    );
+    Ok(())
+}
+
+/// No candidate passed: `unexplained` when the base misfits, `none` when it is adequate.
+fn conclude_without(
+    d: &mut Diagnosis,
+    base: &Baseline,
+    scores: &[CandidateScore],
+    cands: &[Candidate],
+    usable: &[usize],
+) {
+    let reveal: Vec<String> = usable
+        .iter()
+        .map(|&m| format!("{}: {}", cands[m].name, cands[m].reveal))
+        .collect();
+    if !base.inadequate {
+        d.statement = format!(
+            "none: the base model is adequate within the noise (chi2/dof {:.3}, goodness-of-fit p = {:.3}, no located structure) and no mechanism passes the tests. An effect outside the sampled range would show in: {}.",
+            d.chi2_dof_before, base.gof_p, reveal.join("; ")
+        );
+        return;
+    }
+    let located: Vec<String> = base
+        .mismatch
+        .iter()
+        .filter(|r| r.significant)
+        .map(|r| {
+            format!(
+                "{} {} along {}: {}",
+                r.observable, r.test, r.variable, r.where_
+            )
+        })
+        .collect();
+    let best = scores
+        .iter()
+        .filter(|s| s.gate.explained.is_finite())
+        .max_by(|a, b| a.gate.explained.total_cmp(&b.gate.explained));
+    let (name, frac, verdict) = best.map_or(("none".into(), 0.0, String::new()), |s| {
+        (s.name.clone(), s.gate.explained, s.verdict.clone())
+    });
+    d.mechanism = "unexplained".into();
+    d.statement = format!(
+        "unexplained: the base model misfits beyond the noise (chi2/dof {:.3}, goodness-of-fit p = {:.2e}){} and no mechanism of the library explains it; the best candidate, {}, explains {:.0}% of the excess chi2 ({}).",
+        d.chi2_dof_before,
+        base.gof_p,
+        if located.is_empty() {
+            String::new()
+        } else {
+            format!("; located: {}", located.join("; "))
+        },
+        name,
+        100.0 * frac,
+        verdict
+    );
+    d.unexplained = Some(Unexplained {
+        located,
+        best_candidate: name,
+        best_fraction_explained: frac,
+        best_verdict: verdict,
+    });
 }

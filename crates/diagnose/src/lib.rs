@@ -14,6 +14,7 @@ pub mod error;
 pub mod lm;
 pub mod locate;
 pub mod models;
+pub mod outfamily;
 pub mod recordings;
 pub mod report;
 pub mod rheo;
@@ -22,5 +23,6 @@ pub mod stats;
 pub mod tribo;
 pub mod truth;
 pub mod validation;
+pub mod verdict;
 
 pub use error::{DiagnoseError, Result};

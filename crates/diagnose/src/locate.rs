@@ -1,12 +1,17 @@
 //! Locate the mismatch: error-normalised residuals tested for structure along each variable
 //! (runs test on the signs in the variable's order, Spearman rank correlation, binned-mean χ²).
 //! Under an adequate model the residuals are independent unit normals in any order, so each test
-//! has a known null distribution; a test is flagged when its p-value is below 0.05 divided by the
-//! number of tests in the table (Bonferroni).
+//! has a known null distribution; a test is flagged when its p-value is below [`FAMILY_LEVEL`]
+//! divided by the number of tests in the table (Bonferroni).
 
 use serde::Serialize;
 
 use crate::stats::{binned_chi2, runs_test, spearman};
+
+/// Family-wise level of the structure tests. A flagged test makes the base model inadequate
+/// (and a diagnosis `unexplained` unless a candidate removes it), so an adequate model must
+/// pass the whole table with high probability: 1 % of nulls flagged, not 5 %.
+pub const FAMILY_LEVEL: f64 = 0.01;
 
 /// One row of the mismatch table.
 #[derive(Clone, Debug, Serialize, PartialEq)]
@@ -139,7 +144,7 @@ pub fn mismatch_table(
             }
         }
     }
-    let threshold = 0.05 / rows.len().max(1) as f64;
+    let threshold = FAMILY_LEVEL / rows.len().max(1) as f64;
     for r in &mut rows {
         r.significant = r.p_value < threshold;
     }

@@ -81,6 +81,14 @@ pub struct ErrorEstimate {
     pub method: String,
 }
 
+impl ErrorEstimate {
+    /// Degrees of freedom of the estimate when some errors were estimated from the data's own
+    /// scatter; `None` when every error was given.
+    pub fn estimated_dof(&self) -> Option<usize> {
+        (self.source != "given").then_some(self.dof)
+    }
+}
+
 /// Flow-curve recordings.
 #[derive(Clone, Debug)]
 pub struct RheoRecordings {

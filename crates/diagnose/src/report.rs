@@ -224,8 +224,13 @@ pub fn summary_text(d: &Diagnosis, errors: &ErrorEstimate, skipped: &[Skipped]) 
     }
     let _ = writeln!(
         s,
-        "base fit: chi2/dof = {:.3} (chi2 {:.1}, dof {}), held-out RMSE {:.3}",
-        d.chi2_dof_before, d.chi2_before, d.dof_before, d.heldout_rmse_before
+        "base fit: chi2/dof = {:.3} (chi2 {:.1}, dof {}, goodness-of-fit p {:.2e}{}), held-out RMSE {:.3}",
+        d.chi2_dof_before,
+        d.chi2_before,
+        d.dof_before,
+        d.gof_p_value,
+        if d.base_inadequate { ", inadequate" } else { "" },
+        d.heldout_rmse_before
     );
     for (k, v) in &d.base_parameters {
         let _ = writeln!(s, "  {k:28} {} +- {}", num(v.value), num(v.stderr));
@@ -257,18 +262,20 @@ pub fn summary_text(d: &Diagnosis, errors: &ErrorEstimate, skipped: &[Skipped]) 
     );
     let _ = writeln!(
         s,
-        "  {:24} {:>12} {:>10} {:>10} {:>10}  verdict",
-        "name", "value", "dAICc", "dCV", "p"
+        "  {:24} {:>12} {:>10} {:>19} {:>10} {:>9}  verdict",
+        "name", "value", "dAICc", "dMSE(CV) +- se", "p(scaled)", "explained"
     );
     for c in &d.candidates {
         let _ = writeln!(
             s,
-            "  {:24} {:>12} {:>10.2} {:>+10.4} {:>10.2e}  {}",
+            "  {:24} {:>12} {:>10.2} {:>+10.4} +- {:<6.4} {:>10.2e} {:>8.0}%  {}",
             c.name,
             num(c.value),
             c.delta_aicc,
-            c.delta_cv,
+            c.delta_cv_mse,
+            c.delta_cv_se,
             c.p_value,
+            100.0 * c.gate.explained,
             c.verdict
         );
     }
@@ -359,11 +366,25 @@ pub fn write_html(
         d.heldout_rmse_after,
         esc(&d.folds.join(", "))
     );
-    let _ = write!(h, "<h2>Candidates</h2><table><tr><th>name</th><th>parameter</th><th>value</th><th>95% CI</th><th>delta chi2</th><th>delta AICc</th><th>delta CV</th><th>p (LRT)</th><th>verdict</th></tr>");
+    if let Some(u) = &d.unexplained {
+        let _ = write!(
+            h,
+            "<h2>Unexplained mismatch</h2><p>The base model misfits (goodness-of-fit p = {:.2e}) and no candidate explains it. Best candidate: {} ({:.0}% of the excess chi2; {}).</p><ul>",
+            d.gof_p_value,
+            esc(&u.best_candidate),
+            100.0 * u.best_fraction_explained,
+            esc(&u.best_verdict)
+        );
+        for l in &u.located {
+            let _ = write!(h, "<li>{}</li>", esc(l));
+        }
+        let _ = write!(h, "</ul>");
+    }
+    let _ = write!(h, "<h2>Candidates</h2><table><tr><th>name</th><th>parameter</th><th>value</th><th>95% CI</th><th>delta chi2 (scaled)</th><th>delta AICc</th><th>delta MSE (CV) &plusmn; se</th><th>p (scaled LRT)</th><th>excess chi2 explained</th><th>verdict</th></tr>");
     for c in &d.candidates {
         let _ = write!(
             h,
-            "<tr class=\"{}\"><td>{}</td><td>{} [{}]</td><td>{}</td><td>{} to {}</td><td>{:.2}</td><td>{:.2}</td><td>{:+.4}</td><td>{:.2e}</td><td>{}</td></tr>",
+            "<tr class=\"{}\"><td>{}</td><td>{} [{}]</td><td>{}</td><td>{} to {}</td><td>{:.2} ({:.2})</td><td>{:.2}</td><td>{:+.4} &plusmn; {:.4}</td><td>{:.2e}</td><td>{:.0}%</td><td>{}</td></tr>",
             if c.accepted { "acc" } else { "" },
             esc(&c.name),
             esc(&c.parameter),
@@ -372,9 +393,12 @@ pub fn write_html(
             num(c.ci95[0]),
             num(c.ci95[1]),
             c.delta_chi2,
+            c.delta_chi2_scaled,
             c.delta_aicc,
-            c.delta_cv,
+            c.delta_cv_mse,
+            c.delta_cv_se,
             c.p_value,
+            100.0 * c.gate.explained,
             esc(&c.verdict)
         );
     }

@@ -1,11 +1,11 @@
 //! The flow-curve [`Problem`]: recordings + candidate family + mechanism library.
 
 use crate::atlas_base::AtlasTable;
-use crate::diagnose::{Candidate, Problem};
+use crate::diagnose::{Candidate, Diagnosis, Problem};
 use crate::error::Result;
 use crate::lm::ParamSpec;
 use crate::locate::{mismatch_table, MismatchRow, Variable};
-use crate::models::{base_specs, BaseKind, Mechanism, RheoFamily, COHESION_D_REF};
+use crate::models::{BaseKind, Mechanism, RheoFamily, SizeModel, COHESION_D_REF};
 use crate::recordings::RheoPoint;
 
 /// Flow curves against the mean-field family.
@@ -14,39 +14,48 @@ pub struct RheoProblem {
     pub points: Vec<RheoPoint>,
     /// The library, in candidate order.
     pub mechanisms: Vec<Mechanism>,
-    /// Calibration box of an atlas base (log10 𝓛*∞, log10 B/nm); `None` for the mean-field.
+    /// Calibration box of an atlas base (log10 𝓛*∞, log10 B/nm); `None` otherwise.
     atlas_specs: Option<Vec<ParamSpec>>,
     /// Where a fixed closure came from (for the model label).
     closure_label: Option<String>,
+    /// Degrees of freedom of the errors when they were estimated from the data.
+    error_dof: Option<usize>,
 }
 
 impl RheoProblem {
-    pub fn new(kind: BaseKind, delta_l: f64, points: Vec<RheoPoint>) -> Result<RheoProblem> {
+    /// Flow curves against the mean-field (or extended) model with a calibrated closure;
+    /// `delta_l` fixes ΔL (from tribology), `None` fits it.
+    pub fn new(
+        kind: BaseKind,
+        delta_l: Option<f64>,
+        points: Vec<RheoPoint>,
+    ) -> Result<RheoProblem> {
         Ok(RheoProblem {
-            family: RheoFamily::new(kind, delta_l)?,
+            family: RheoFamily::new(kind, delta_l, &points)?,
             points,
             mechanisms: Mechanism::ALL.to_vec(),
             atlas_specs: None,
             closure_label: None,
+            error_dof: None,
         })
     }
 
     /// Flow curves against the mean-field with a given closure (e.g. `sweep calibrate`'s
-    /// DEM-calibrated table): 2 free parameters, log10 𝓛*∞ and log10 B, with the mean-field's
-    /// bounds.
+    /// DEM-calibrated table): free 𝓛*∞ per grain size, B, and ΔL unless fixed.
     pub fn with_closure(
         kind: BaseKind,
-        delta_l: f64,
+        delta_l: Option<f64>,
         closure: sweep_physics::Closure,
         label: &str,
         points: Vec<RheoPoint>,
     ) -> Result<RheoProblem> {
         Ok(RheoProblem {
-            family: RheoFamily::with_closure(kind, delta_l, closure)?,
+            family: RheoFamily::with_closure(kind, delta_l, closure, &points)?,
             points,
             mechanisms: Mechanism::ALL.to_vec(),
-            atlas_specs: Some(base_specs()[..2].to_vec()),
+            atlas_specs: None,
             closure_label: Some(label.to_string()),
+            error_dof: None,
         })
     }
 
@@ -60,7 +69,19 @@ impl RheoProblem {
             mechanisms: Mechanism::ALL.to_vec(),
             atlas_specs: Some(specs),
             closure_label: None,
+            error_dof: None,
         })
+    }
+
+    /// Declares the errors estimated from the data on `dof` degrees of freedom (`None`: given).
+    pub fn with_error_dof(mut self, dof: Option<usize>) -> RheoProblem {
+        self.error_dof = dof;
+        self
+    }
+
+    /// Runs the diagnosis loop on this problem.
+    pub fn run(&self, profile: bool) -> Result<Diagnosis> {
+        crate::diagnose::run(self, &|t, m, r| self.locate(t, m, r), profile)
     }
 
     /// The variables the residuals are tested along, given a fit `theta` (for P/P*).
@@ -68,7 +89,7 @@ impl RheoProblem {
         let preds =
             self.family
                 .predict_all(theta, mech.map(|m| self.mechanisms[m]), &self.points)?;
-        let b_scale = 10f64.powf(theta[1]) * 1e-9;
+        let b_scale = self.family.layout.b_scale(theta);
         let pts = &self.points;
         let col = |f: &dyn Fn(&RheoPoint) -> f64| pts.iter().map(f).collect::<Vec<f64>>();
         let mut v = vec![
@@ -161,11 +182,22 @@ impl Problem for RheoProblem {
     }
 
     fn model_label(&self) -> String {
-        if let Some(l) = &self.closure_label {
+        let l = &self.family.layout;
+        let dl = match l.delta_l_fixed {
+            Some(v) => format!("Delta_L = {v} fixed"),
+            None => "Delta_L fitted".into(),
+        };
+        let sizes = match &l.sizes {
+            SizeModel::Levels(v) if v.len() > 1 => {
+                format!("one L*_inf per grain size ({} sizes)", v.len())
+            }
+            SizeModel::Levels(_) => "one L*_inf".into(),
+            SizeModel::PowerLaw => "L*_inf = 10^a (d/1 mm)^k".into(),
+        };
+        if let Some(c) = &self.closure_label {
             return format!(
-                "{} with the closure {l} (Delta_L = {} fixed; free: log10 L*_inf, log10 B)",
-                self.family.kind.name(),
-                self.family.delta_l
+                "{} with the closure {c} ({dl}; free: {sizes}, log10 B)",
+                self.family.kind.name()
             );
         }
         if let Some(t) = &self.family.atlas {
@@ -179,9 +211,8 @@ impl Problem for RheoProblem {
             );
         }
         format!(
-            "{} (Delta_L = {} fixed)",
-            self.family.kind.name(),
-            self.family.delta_l
+            "{} ({dl}; {sizes}; closure end values calibrated)",
+            self.family.kind.name()
         )
     }
 
@@ -196,17 +227,11 @@ impl Problem for RheoProblem {
     fn base_specs(&self) -> Vec<ParamSpec> {
         match &self.atlas_specs {
             Some(s) => s.clone(),
-            None => base_specs(),
+            None => self.family.layout.specs(),
         }
     }
 
     fn base_starts(&self, idx: &[usize]) -> Vec<Vec<f64>> {
-        if self.closure_label.is_some() {
-            // The mean-field's multi-start over (𝓛*∞, B).
-            return (0..17)
-                .flat_map(|kl| [1.3, 1.8, 2.2, 2.6].map(|lb| vec![-11.0 + 0.5 * kl as f64, lb]))
-                .collect();
-        }
         if let Some(s) = &self.atlas_specs {
             // A 9 x 4 grid over the calibration box (its interior: the edges are refits' bounds).
             let at = |sp: &ParamSpec, k: usize, n: usize| {
@@ -217,38 +242,17 @@ impl Problem for RheoProblem {
                 .map(|(kl, kb)| vec![at(&s[0], kl, 9), at(&s[1], kb, 4)])
                 .collect();
         }
-        let pts: Vec<&RheoPoint> = idx.iter().map(|k| &self.points[*k]).collect();
-        let dry: Vec<&&RheoPoint> = pts.iter().filter(|p| p.b == 0.0).collect();
-        let min_mu = |v: &[&&RheoPoint]| v.iter().map(|p| p.mu).fold(f64::INFINITY, f64::min);
-        let max_phi = |v: &[&&RheoPoint]| v.iter().map(|p| p.phi).fold(f64::NEG_INFINITY, f64::max);
-        let all: Vec<&&RheoPoint> = pts.iter().collect();
-        let mu_dry = if dry.is_empty() {
-            0.38
-        } else {
-            min_mu(&dry).clamp(0.06, 0.79)
-        };
-        let phi_dry = if dry.is_empty() {
-            0.58
-        } else {
-            max_phi(&dry).clamp(0.41, 0.74)
-        };
-        let mu0 = (min_mu(&all) - 0.03).clamp(0.0, mu_dry);
-        let phi0 = (max_phi(&all) + 0.01).clamp(phi_dry, 0.74);
+        let closure = self.closure_start(idx);
+        let layout = &self.family.layout;
         let mut out = Vec::new();
-        for kl in 0..17 {
-            for lb in [1.3, 1.8, 2.2, 2.6] {
-                out.push(vec![
-                    -11.0 + 0.5 * kl as f64,
-                    lb,
-                    mu0,
-                    mu_dry,
-                    0.3,
-                    0.3f64.ln(),
-                    phi0,
-                    phi_dry,
-                    -0.1,
-                ]);
+        for lb in [1.3, 1.8, 2.2, 2.6] {
+            let shared: Vec<Vec<f64>> = (0..17)
+                .map(|kl| layout.start(-11.0 + 0.5 * kl as f64, lb, 0.9, &closure))
+                .collect();
+            if let Some(t) = self.per_size_start(&shared, idx) {
+                out.push(t);
             }
+            out.extend(shared);
         }
         out
     }
@@ -258,17 +262,16 @@ impl Problem for RheoProblem {
             .iter()
             .map(|&m| {
                 let info = m.info();
-                let s = info.spec.scale;
                 Candidate {
                     name: info.name.into(),
-                    spec: info.spec.clone(),
+                    specs: m.params(&self.points),
                     one_sided: true,
                     reported: info.reported.into(),
                     unit: info.unit.into(),
                     plausible: info.plausible,
                     physics: info.physics.into(),
                     reveal: info.reveal.into(),
-                    starts: vec![0.1 * s, s, 5.0 * s],
+                    starts: m.starts(&self.points),
                     to_reported: match m {
                         Mechanism::ContactDistribution => {
                             |x| Mechanism::ContactDistribution.to_reported(x)
@@ -296,16 +299,31 @@ impl Problem for RheoProblem {
     fn folds(&self) -> Vec<(String, Vec<usize>)> {
         let mut folds = Vec::new();
         type Getter = fn(&RheoPoint) -> f64;
-        let vars: [(&str, Getter, f64); 3] = [
-            ("P_Pa", |p| p.p, 1.0),
-            ("b_nm", |p| p.b, 1e9),
-            ("d_mm", |p| p.d, 1e3),
+        // With one free 𝓛*∞ per grain size, a held-out size has no 𝓛*∞ of its own: its
+        // prediction would test nothing the model claims, so sizes are held out only under
+        // the power law in d.
+        let sizes_free = matches!(self.family.layout.sizes, SizeModel::Levels(_));
+        let vars: [(&str, Getter, f64, bool); 3] = [
+            ("P_Pa", |p| p.p, 1.0, true),
+            ("b_nm", |p| p.b, 1e9, true),
+            (
+                "d_mm",
+                |p| p.d,
+                1e3,
+                !sizes_free || self.atlas_specs.is_some(),
+            ),
         ];
-        for (name, get, unit) in vars {
+        let mut vars = vars.to_vec();
+        if self.points.iter().all(|p| p.h.is_some()) {
+            // Layers of several relative thicknesses: what wall slip claims to extrapolate.
+            let hd: Getter = |p| p.h.unwrap_or(0.0) / p.d;
+            vars.push(("h_over_d", hd, 1.0, true));
+        }
+        for (name, get, unit, usable) in vars {
             let lv = self.levels(get);
             // A variable with two levels is not held out: one level alone cannot constrain the
             // dependence on it (e.g. the d⁴ of P*), so the held-out error would measure nothing.
-            if lv.len() < 3 {
+            if lv.len() < 3 || !usable {
                 continue;
             }
             for l in lv {
@@ -336,19 +354,79 @@ impl Problem for RheoProblem {
         }
         folds
     }
+
+    fn error_dof(&self) -> Option<usize> {
+        self.error_dof
+    }
+}
+
+impl RheoProblem {
+    /// Starting closure parameters from the data's extremes (empty with a given closure).
+    fn closure_start(&self, idx: &[usize]) -> Vec<f64> {
+        if !self.family.layout.closure_free {
+            return Vec::new();
+        }
+        let pts: Vec<&RheoPoint> = idx.iter().map(|k| &self.points[*k]).collect();
+        let dry: Vec<&&RheoPoint> = pts.iter().filter(|p| p.b == 0.0).collect();
+        let min_mu = |v: &[&&RheoPoint]| v.iter().map(|p| p.mu).fold(f64::INFINITY, f64::min);
+        let max_phi = |v: &[&&RheoPoint]| v.iter().map(|p| p.phi).fold(f64::NEG_INFINITY, f64::max);
+        let all: Vec<&&RheoPoint> = pts.iter().collect();
+        let mu_dry = if dry.is_empty() {
+            0.38
+        } else {
+            min_mu(&dry).clamp(0.06, 0.79)
+        };
+        let phi_dry = if dry.is_empty() {
+            0.58
+        } else {
+            max_phi(&dry).clamp(0.41, 0.74)
+        };
+        let mu0 = (min_mu(&all) - 0.03).clamp(0.0, mu_dry);
+        let phi0 = (max_phi(&all) + 0.01).clamp(phi_dry, 0.74);
+        vec![mu0, mu_dry, 0.3, 0.3f64.ln(), phi0, phi_dry, -0.1]
+    }
+
+    /// A start whose 𝓛*∞ of each grain size is the best of the shared grid for that size's own
+    /// points (𝓛*∞ spans decades between sizes, Fig. 4c, so one shared value starts far off).
+    fn per_size_start(&self, shared: &[Vec<f64>], idx: &[usize]) -> Option<Vec<f64>> {
+        let SizeModel::Levels(sizes) = &self.family.layout.sizes else {
+            return None;
+        };
+        if sizes.len() < 2 {
+            return None;
+        }
+        let mut best = shared[0].clone();
+        for (j, d) in sizes.iter().enumerate() {
+            let own: Vec<usize> = idx
+                .iter()
+                .copied()
+                .filter(|k| self.points[*k].d == *d && self.points[*k].b > 0.0)
+                .collect();
+            let chi = |t: &[f64]| -> f64 {
+                self.residuals(t, None, &own)
+                    .map_or(f64::INFINITY, |r| r.iter().map(|v| v * v).sum())
+            };
+            let pick = shared
+                .iter()
+                .min_by(|a, b| chi(a).total_cmp(&chi(b)))
+                .map(|t| t[j])?;
+            best[j] = pick;
+        }
+        Some(best)
+    }
 }
 
 /// Runs the whole loop on flow curves against the mean-field with a given closure.
 pub fn diagnose_rheology_closure(
     points: Vec<RheoPoint>,
     kind: BaseKind,
-    delta_l: f64,
+    delta_l: Option<f64>,
     closure: sweep_physics::Closure,
     label: &str,
     profile: bool,
 ) -> Result<(RheoProblem, crate::diagnose::Diagnosis)> {
     let pb = RheoProblem::with_closure(kind, delta_l, closure, label, points)?;
-    let d = crate::diagnose::run(&pb, &|t, m, r| pb.locate(t, m, r), profile)?;
+    let d = pb.run(profile)?;
     Ok((pb, d))
 }
 
@@ -359,19 +437,19 @@ pub fn diagnose_rheology_atlas(
     profile: bool,
 ) -> Result<(RheoProblem, crate::diagnose::Diagnosis)> {
     let pb = RheoProblem::with_atlas(table, points)?;
-    let d = crate::diagnose::run(&pb, &|t, m, r| pb.locate(t, m, r), profile)?;
+    let d = pb.run(profile)?;
     Ok((pb, d))
 }
 
-/// Runs the whole loop on flow curves.
+/// Runs the whole loop on flow curves with given errors; `delta_l` `None` fits ΔL.
 pub fn diagnose_rheology(
     points: Vec<RheoPoint>,
     kind: BaseKind,
-    delta_l: f64,
+    delta_l: Option<f64>,
     profile: bool,
 ) -> Result<(RheoProblem, crate::diagnose::Diagnosis)> {
     let pb = RheoProblem::new(kind, delta_l, points)?;
-    let d = crate::diagnose::run(&pb, &|t, m, r| pb.locate(t, m, r), profile)?;
+    let d = pb.run(profile)?;
     Ok((pb, d))
 }
 

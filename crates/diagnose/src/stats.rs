@@ -180,6 +180,15 @@ pub fn chibar2_pvalue(t: f64) -> f64 {
     }
 }
 
+/// Upper tail P(F > x) of Fisher's F distribution with (d1, d2) degrees of freedom (statrs).
+pub fn f_sf(x: f64, d1: f64, d2: f64) -> f64 {
+    use statrs::distribution::{ContinuousCDF, FisherSnedecor};
+    if x <= 0.0 {
+        return 1.0;
+    }
+    FisherSnedecor::new(d1, d2).map_or(f64::NAN, |f| f.sf(x))
+}
+
 /// χ²₁ quantile used for profile-likelihood / Wald intervals at 95 %.
 pub const CHI2_1_95: f64 = 3.841_458_820_694_124;
 

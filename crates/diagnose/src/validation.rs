@@ -42,7 +42,7 @@ pub fn rheology_trial(name: &str, strength: f64, seed: u64, profile: bool) -> Re
         &Campaign::default(),
         seed,
     );
-    let (_, d) = crate::rheo::diagnose_rheology(pts, BaseKind::MeanField, 0.9, profile)?;
+    let (_, d) = crate::rheo::diagnose_rheology(pts, BaseKind::MeanField, Some(0.9), profile)?;
     Ok(finish(name, strength, seed, hidden.reported_value(), &d))
 }
 

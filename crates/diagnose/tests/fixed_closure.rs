@@ -1,5 +1,5 @@
 //! `sweep diagnose --closure FILE`: the mean-field with a given closure table (as
-//! `sweep calibrate` writes from DEM runs), 2 free parameters. The table is the truth's closure
+//! `sweep calibrate` writes from DEM runs): free are one 𝓛*∞ per grain size and B. The table is the truth's closure
 //! sampled at 11 values of μ_p (the diagnosis interpolates it by PCHIP), the recordings come from
 //! the synthetic truth (`truth.rs`).
 
@@ -29,20 +29,29 @@ fn fixed_closure_calibrates_two_parameters_and_finds_the_spread() {
     let c = Campaign::default();
 
     let pts = synth_rheology(Hidden::None, &m, &c, 7);
-    let (_, d) =
-        diagnose_rheology_closure(pts, BaseKind::MeanField, 0.9, closure.clone(), "t", false)
-            .unwrap();
+    let (_, d) = diagnose_rheology_closure(
+        pts,
+        BaseKind::MeanField,
+        Some(0.9),
+        closure.clone(),
+        "t",
+        false,
+    )
+    .unwrap();
     assert_eq!(d.mechanism, "none", "{}", d.statement);
-    assert_eq!(d.base_parameters.len(), 2);
-    assert_eq!(d.dof_before, d.n_residuals - 2);
+    // Two grain sizes (0.8 and 3 mm), each with its 𝓛*∞, and B.
+    assert_eq!(d.base_parameters.len(), 3);
+    assert_eq!(d.dof_before, d.n_residuals - 3);
     assert!(d.chi2_dof_before < 1.3, "{}", d.chi2_dof_before);
-    let ls = &d.base_parameters["log10_L_star_inf"];
     let lb = &d.base_parameters["log10_B_nm"];
-    eprintln!(
-        "null: chi2/dof {:.3}, log10 L* {:.4} ± {:.4}, log10 B {:.4} ± {:.4}",
-        d.chi2_dof_before, ls.value, ls.stderr, lb.value, lb.stderr
-    );
-    assert!((ls.value - m.l_star_inf.log10()).abs() < 4.0 * ls.stderr.max(0.01));
+    for size in ["0.8", "3"] {
+        let ls = &d.base_parameters[&format!("log10_L_star_inf_d{size}mm")];
+        eprintln!(
+            "null: chi2/dof {:.3}, log10 L*(d = {size} mm) {:.4} ± {:.4}, log10 B {:.4} ± {:.4}",
+            d.chi2_dof_before, ls.value, ls.stderr, lb.value, lb.stderr
+        );
+        assert!((ls.value - m.l_star_inf.log10()).abs() < 4.0 * ls.stderr.max(0.01));
+    }
     assert!((lb.value - (m.b_scale * 1e9).log10()).abs() < 4.0 * lb.stderr.max(0.005));
 
     let x = Hidden::documented_strength("contact_distribution").unwrap();
@@ -53,7 +62,7 @@ fn fixed_closure_calibrates_two_parameters_and_finds_the_spread() {
         8,
     );
     let (_, d) =
-        diagnose_rheology_closure(pts, BaseKind::MeanField, 0.9, closure, "t", true).unwrap();
+        diagnose_rheology_closure(pts, BaseKind::MeanField, Some(0.9), closure, "t", true).unwrap();
     assert_eq!(d.mechanism, "contact_distribution", "{}", d.statement);
     let ci = d.parameters["sigma_L"]["ci95"].as_array().unwrap().clone();
     let (lo, hi) = (ci[0].as_f64().unwrap(), ci[1].as_f64().unwrap());

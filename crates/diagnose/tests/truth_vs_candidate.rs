@@ -4,13 +4,16 @@
 //! (the candidates are first-order forms, so for cohesion and stiffness the agreement is to
 //! O(C²) and O((P/E)^{4/3})).
 
-use sweep_diagnose::models::{BaseKind, BaseParams, Mechanism, RheoFamily};
+use sweep_diagnose::models::{BaseKind, Mechanism, RheoFamily};
 use sweep_diagnose::recordings::RheoPoint;
 use sweep_diagnose::rng::Rng;
 use sweep_diagnose::truth::{truth_point, Hidden, TruthMaterial};
 
+/// θ of the candidate family for the truth's material: the grid's two coated sizes share the
+/// truth's 𝓛*∞, ΔL is fixed at the truth's.
 fn theta_of(m: &TruthMaterial) -> Vec<f64> {
     vec![
+        m.l_star_inf.log10(),
         m.l_star_inf.log10(),
         (m.b_scale * 1e9).log10(),
         m.zero[0],
@@ -53,17 +56,23 @@ fn grid() -> Vec<RheoPoint> {
     v
 }
 
-fn max_diff(hidden: Hidden, mech: Option<(Mechanism, f64)>) -> (f64, f64) {
+/// Largest |truth − candidate| over the grid; `mech` carries the candidate's internal
+/// parameters (strength first).
+fn max_diff(hidden: Hidden, mech: Option<(Mechanism, &[f64])>) -> (f64, f64) {
     let m = TruthMaterial::default();
-    let fam = RheoFamily::new(BaseKind::MeanField, m.delta_l).unwrap();
-    let bp = BaseParams::decode(&theta_of(&m));
-    let closure = fam.closure(&bp).unwrap();
+    let pts = grid();
+    let fam = RheoFamily::new(BaseKind::MeanField, Some(m.delta_l), &pts).unwrap();
+    let mut theta = theta_of(&m);
+    assert_eq!(theta.len(), fam.n_base());
+    if let Some((_, x)) = mech {
+        theta.extend_from_slice(x);
+    }
+    let pred = fam.predict_all(&theta, mech.map(|m| m.0), &pts).unwrap();
     let mut rng = Rng::new(5);
     let (mut dmu, mut dphi) = (0.0f64, 0.0f64);
-    for pt in grid() {
+    for (pt, c) in pts.iter().zip(&pred) {
         let (mu_t, phi_t) =
             truth_point(pt.p, pt.i, pt.b, pt.d, pt.h.unwrap(), hidden, &m, &mut rng);
-        let c = fam.predict(&closure, &bp, mech, &pt).unwrap();
         dmu = dmu.max((mu_t - c.mu).abs());
         dphi = dphi.max((phi_t - c.phi).abs());
     }
@@ -80,12 +89,12 @@ fn base_physics_agrees() {
 fn spreads_agree_within_sampling_error() {
     let (dmu, dphi) = max_diff(
         Hidden::ContactDistribution { sigma: 1.2 },
-        Some((Mechanism::ContactDistribution, 1.44)),
+        Some((Mechanism::ContactDistribution, &[1.44, 0.0])),
     );
     assert!(dmu < 1e-3 && dphi < 3e-4, "contact {dmu} {dphi}");
     let (dmu, dphi) = max_diff(
         Hidden::CoatingHeterogeneity { sigma_b: 0.8 },
-        Some((Mechanism::CoatingHeterogeneity, 0.64)),
+        Some((Mechanism::CoatingHeterogeneity, &[0.64])),
     );
     assert!(dmu < 1e-3 && dphi < 3e-4, "coating {dmu} {dphi}");
     // And the spreads matter: without the mechanism the difference is far larger.
@@ -97,13 +106,14 @@ fn spreads_agree_within_sampling_error() {
 fn first_order_mechanisms_agree() {
     let (dmu, dphi) = max_diff(
         Hidden::WallSlip { s: 2.0 },
-        Some((Mechanism::WallSlip, 2.0)),
+        Some((Mechanism::WallSlip, &[2.0, 0.0])),
     );
     assert!(dmu < 1e-12 && dphi < 1e-12, "slip {dmu} {dphi}");
-    // Cohesion 0.03 mN: C ≤ 0.04, the linear and resummed forms differ by ≤ K_φ² C² φ ~ 3e-4.
+    // Cohesion 0.03 mN: C ≤ 0.04, the linear and resummed forms differ by ≤ K_φ² C² φ ~ 3e-4
+    // (the truth's K_φ = 0.5, all of the force from the coating: w = 0).
     let (dmu, dphi) = max_diff(
         Hidden::Cohesion { f_c_inf_mn: 0.03 },
-        Some((Mechanism::Cohesion, 0.03)),
+        Some((Mechanism::Cohesion, &[0.03, 0.5, 0.0])),
     );
     assert!(dmu < 1e-12 && dphi < 5e-4, "cohesion {dmu} {dphi}");
     // E = 20 MPa: (P/E)^{2/3} ≤ 0.0034 at 4 kPa; second-order terms ≤ 1e-4.
@@ -112,7 +122,7 @@ fn first_order_mechanisms_agree() {
         Hidden::ParticleStiffness {
             compliance_per_mpa: 0.05,
         },
-        Some((Mechanism::ParticleStiffness, a)),
+        Some((Mechanism::ParticleStiffness, &[a])),
     );
     assert!(dmu < 1e-4 && dphi < 1e-4, "stiffness {dmu} {dphi}");
 }

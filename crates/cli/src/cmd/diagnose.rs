@@ -7,6 +7,7 @@ use anyhow::Context;
 use sweep_diagnose::models::BaseKind;
 use sweep_diagnose::recordings::{self, Recordings};
 use sweep_diagnose::report;
+use sweep_diagnose::rheo::RheoProblem;
 
 #[derive(clap::Args)]
 pub struct DiagnoseArgs {
@@ -26,8 +27,8 @@ pub struct DiagnoseArgs {
     /// Skip rows with a bad cell (reported) instead of failing.
     #[arg(long)]
     pub skip_bad_rows: bool,
-    /// Width of the contact lubrication transition ΔL, from tribology (held fixed; default 0.9).
-    /// With an atlas base: the ΔL at which the atlas is read (default: its only level).
+    /// Width of the contact lubrication transition ΔL, from tribology (held fixed; without it ΔL
+    /// is fitted). With an atlas base: the ΔL at which the atlas is read (default: its only level).
     #[arg(long)]
     pub delta_l: Option<f64>,
     /// A closure table (CSV or Parquet: mu_p, mu_c, mu_d, I0, phi_c, phi_m, e.g. from `sweep calibrate`) to
@@ -56,29 +57,23 @@ pub fn run(args: DiagnoseArgs) -> anyhow::Result<ExitCode> {
                     "--model {other}: expected meanfield, meanfield_ext or an existing atlas directory"
                 ),
             };
-            let (pb, d) = match (kind, &args.closure) {
+            let pb = match (kind, &args.closure) {
                 (Some(kind), Some(path)) => {
                     // The loader the grids' `closure:` uses (CSV or Parquet, rows checked).
                     let closure = sweep_store::load_closure(path)
                         .with_context(|| format!("--closure {}", path.display()))?;
-                    sweep_diagnose::rheo::diagnose_rheology_closure(
-                        r.points.clone(),
+                    RheoProblem::with_closure(
                         kind,
-                        args.delta_l.unwrap_or(0.9),
+                        args.delta_l,
                         closure,
                         &path.display().to_string(),
-                        !args.wald,
+                        r.points.clone(),
                     )
                 }
                 (None, Some(_)) => anyhow::bail!(
                     "--closure applies to the meanfield and meanfield_ext bases; an atlas has its own closure"
                 ),
-                (Some(kind), None) => sweep_diagnose::rheo::diagnose_rheology(
-                    r.points.clone(),
-                    kind,
-                    args.delta_l.unwrap_or(0.9),
-                    !args.wald,
-                ),
+                (Some(kind), None) => RheoProblem::new(kind, args.delta_l, r.points.clone()),
                 (None, None) => {
                     let table = sweep_diagnose::atlas_base::AtlasTable::load(
                         std::path::Path::new(&args.model),
@@ -86,14 +81,14 @@ pub fn run(args: DiagnoseArgs) -> anyhow::Result<ExitCode> {
                         args.delta_l,
                     )
                     .with_context(|| format!("--model {}", args.model))?;
-                    sweep_diagnose::rheo::diagnose_rheology_atlas(
-                        r.points.clone(),
-                        table,
-                        !args.wald,
-                    )
+                    RheoProblem::with_atlas(table, r.points.clone())
                 }
             }
-            .with_context(|| format!("diagnosing {source}"))?;
+            .with_context(|| format!("diagnosing {source}"))?
+            .with_error_dof(r.errors.estimated_dof());
+            let d = pb
+                .run(!args.wald)
+                .with_context(|| format!("diagnosing {source}"))?;
             let figs = if args.report.is_some() {
                 pb.figures(&d)?
             } else {
