@@ -81,8 +81,10 @@ fn run_one(design: &Design, mech: OofMechanism, seed: u64) -> Outcome {
         else {
             return Err("read back as four-ball data".into());
         };
-        sweep_diagnose::rheo::diagnose_rheology(rec.points, BaseKind::MeanField, None, true)
-            .map(|(_, d)| d)
+        // As `sweep diagnose --recordings FILE` runs it: ΔL fitted, estimated errors declared.
+        sweep_diagnose::rheo::RheoProblem::new(BaseKind::MeanField, None, rec.points)
+            .map(|pb| pb.with_error_dof(rec.errors.estimated_dof()))
+            .and_then(|pb| pb.run(true))
             .map_err(|e| e.to_string())
     };
     let d = match catch_unwind(AssertUnwindSafe(attempt)) {
@@ -293,8 +295,38 @@ fn markdown(s: &Summary) -> String {
     out
 }
 
+/// `write DESIGN MECHANISM SEED FILE`: one campaign as a recordings CSV, to diagnose it with
+/// `sweep diagnose --recordings FILE` as a user would.
+fn write_one(args: &[String]) {
+    let [design, mech, seed, file] = args else {
+        eprintln!("usage: out_of_family write DESIGN MECHANISM SEED FILE");
+        std::process::exit(2);
+    };
+    let Some(design) = Design::presets().into_iter().find(|d| d.name == *design) else {
+        eprintln!("unknown design {design}");
+        std::process::exit(2);
+    };
+    let Some(mech) = OofMechanism::from_name(mech) else {
+        eprintln!("unknown mechanism {mech}");
+        std::process::exit(2);
+    };
+    let Ok(seed) = seed.parse() else {
+        eprintln!("seed {seed}: not an integer");
+        std::process::exit(2);
+    };
+    let c = campaign(mech, &design, seed);
+    if let Err(e) = recordings::write_rheo(std::path::Path::new(file), &c.points, c.with_errors) {
+        eprintln!("{e}");
+        std::process::exit(1);
+    }
+    println!("{}", serde_json::to_string(&c.truth).unwrap_or_default());
+}
+
 fn main() {
     let args: Vec<String> = std::env::args().collect();
+    if args.get(1).map(String::as_str) == Some("write") {
+        return write_one(&args[2..]);
+    }
     let seeds: u64 = args.get(1).and_then(|s| s.parse().ok()).unwrap_or(6);
     let t0 = Instant::now();
     let mut jobs = Vec::new();

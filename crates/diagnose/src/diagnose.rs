@@ -180,7 +180,7 @@ pub fn aicc(chi2: f64, k: usize, n: usize) -> f64 {
 fn opts(max_iter: usize) -> LmOptions {
     LmOptions {
         max_iter,
-        ftol: 1e-10,
+        ftol: 1e-8,
     }
 }
 
@@ -270,6 +270,8 @@ fn cross_validate(
             Some((m, c)) => fit_mech(pb, m, c, &full_theta[..kb], &train, Some(full_theta))?,
         };
         let r = pb.residuals(&fr.theta, mech.map(|(m, _)| m), held)?;
+        // The data residuals only (a problem may append terms of its likelihood after them).
+        let r = &r[..(held.len() * pb.observables().len()).min(r.len())];
         out.ss.push(r.iter().map(|v| v * v).sum::<f64>());
         out.n.push(r.len());
     }
@@ -290,6 +292,16 @@ fn params_map(names: &[ParamSpec], fr: &FitResult) -> BTreeMap<String, ParamValu
             )
         })
         .collect()
+}
+
+/// χ² of the data residuals of a fit on all points: its first `nres` residuals. A problem may
+/// append likelihood terms after them (the batch determinant of the flow curves), which count
+/// in the fit's −2 ln L (`fr.chi2`) but not in the goodness of fit.
+fn data_chi2(fr: &FitResult, nres: usize) -> f64 {
+    fr.residuals[..nres.min(fr.residuals.len())]
+        .iter()
+        .map(|v| v * v)
+        .sum()
 }
 
 /// Reported value and 95 % interval from the internal estimate and its standard error.
@@ -327,9 +339,10 @@ pub fn profile_interval(
         let r = lm::fit(&c.name, f, warm, &specs, opts(60))?;
         Ok((r.chi2, r.theta))
     };
-    let dof = (pb.n_points() * pb.observables().len()).saturating_sub(fr.theta.len());
+    let nres = pb.n_points() * pb.observables().len();
+    let dof = nres.saturating_sub(fr.theta.len());
     let x_hat = fr.theta[kb];
-    let target = fr.chi2 + crate::stats::CHI2_1_95 * overdispersion(fr.chi2, dof);
+    let target = fr.chi2 + crate::stats::CHI2_1_95 * overdispersion(data_chi2(fr, nres), dof);
     let se = fr.stderr(kb).max(1e-6 * s0.scale);
     let mut out = [s0.lo, s0.hi];
     for (side, dir) in [(0usize, -1.0f64), (1, 1.0)] {
@@ -377,6 +390,8 @@ pub type Locator<'a> = &'a dyn Fn(&[f64], Option<usize>, &[f64]) -> Result<Vec<M
 /// The base fit and what the candidates are judged against.
 struct Baseline {
     fit: FitResult,
+    /// χ² of the data residuals (the fit's −2 ln L may hold more terms).
+    chi2: f64,
     kb: usize,
     nres: usize,
     dof: usize,
@@ -407,19 +422,21 @@ fn score(
     )?;
     let dchi = (base.fit.chi2 - fr.chi2).max(0.0);
     let dof = base.nres.saturating_sub(kb + k);
-    let scaled = dchi / overdispersion(fr.chi2, dof);
+    let chi2_data = data_chi2(&fr, base.nres);
+    let scaled = dchi / overdispersion(chi2_data, dof);
     let cv = cross_validate(pb, folds, Some((m, c)), &fr.theta)?;
     let (d_mse, d_se) = cv_difference(&cv, &base.cv);
     let x = fr.theta[kb];
     let (value, ci95) = reported_interval(c, x, fr.stderr(kb));
     let plausible = value >= c.plausible.0 && value <= c.plausible.1 && x < c.specs[0].hi * 0.999;
     let after = locate(&fr.theta, Some(m), &fr.residuals)?;
+    // The share of the base's excess χ² removed: the drop of −2 ln L over the excess.
     let g = gate(&GateInput {
         base_inadequate: base.inadequate,
-        chi2_base: base.fit.chi2,
+        chi2_base: base.chi2,
         dof_base: base.dof,
-        chi2_cand: fr.chi2,
-        gof_cand: gof_pvalue(fr.chi2, dof, pb.error_dof()),
+        chi2_cand: base.chi2 - dchi,
+        gof_cand: gof_pvalue(chi2_data, dof, pb.error_dof()),
         before: &base.mismatch,
         after: &after,
     });
@@ -441,7 +458,7 @@ fn score(
         value,
         ci95,
         shape,
-        chi2: fr.chi2,
+        chi2: chi2_data,
         delta_chi2: dchi,
         delta_chi2_scaled: scaled,
         delta_aicc: aicc(fr.chi2, kb + k, base.nres) - aicc(base.fit.chi2, kb, base.nres),
@@ -465,11 +482,11 @@ fn rejections(s: &CandidateScore, alpha: f64) -> Vec<String> {
     if s.p_value >= alpha {
         why.push(format!("scaled LRT p = {:.3e} >= {:.3e}", s.p_value, alpha));
     }
-    // NaN (no folds) counts as not improved.
-    let improved = s.delta_cv_mse + CV_SE_MULTIPLE * s.delta_cv_se < 0.0;
-    if !improved {
+    // Worse beyond its scatter, or not measured (NaN), refuses.
+    let predicts = s.delta_cv_mse <= CV_SE_MULTIPLE * s.delta_cv_se;
+    if !predicts {
         why.push(format!(
-            "held-out error not improved beyond its scatter (delta_mse = {:+.3} +- {:.3})",
+            "held-out error worse beyond its scatter (delta_mse = {:+.3} +- {:.3})",
             s.delta_cv_mse, s.delta_cv_se
         ));
     }
@@ -509,10 +526,12 @@ fn baseline(
     let cv = cross_validate(pb, folds, None, &fit.theta)?;
     let mismatch = locate(&fit.theta, None, &fit.residuals)?;
     let dof = nres.saturating_sub(kb);
-    let gof_p = gof_pvalue(fit.chi2, dof, pb.error_dof());
+    let chi2 = data_chi2(&fit, nres);
+    let gof_p = gof_pvalue(chi2, dof, pb.error_dof());
     let inadequate = gof_p < GOF_ALPHA || mismatch.iter().any(|r| r.significant);
     Ok(Baseline {
         fit,
+        chi2,
         kb,
         nres,
         dof,
@@ -585,7 +604,7 @@ fn empty_diagnosis(
             })
         })
         .collect();
-    let chi2_dof = base.fit.chi2 / base.dof.max(1) as f64;
+    let chi2_dof = base.chi2 / base.dof.max(1) as f64;
     Diagnosis {
         kind: pb.kind().into(),
         model: pb.model_label(),
@@ -597,8 +616,8 @@ fn empty_diagnosis(
         improved_parameters: BTreeMap::new(),
         mismatch: base.mismatch.clone(),
         mismatch_after: base.mismatch.clone(),
-        chi2_before: base.fit.chi2,
-        chi2_after: base.fit.chi2,
+        chi2_before: base.chi2,
+        chi2_after: base.chi2,
         dof_before: base.dof,
         dof_after: base.dof,
         chi2_dof_before: chi2_dof,
@@ -666,7 +685,7 @@ fn accept(
         }),
     );
     d.improved_parameters = params_map(&specs, fr);
-    d.chi2_after = fr.chi2;
+    d.chi2_after = data_chi2(fr, d.n_residuals);
     d.dof_after = d.n_residuals.saturating_sub(fr.theta.len());
     d.chi2_dof_after = fr.chi2 / d.dof_after.max(1) as f64;
     d.heldout_rmse_after = scores[k].heldout_rmse;

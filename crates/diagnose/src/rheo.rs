@@ -5,7 +5,9 @@ use crate::diagnose::{Candidate, Diagnosis, Problem};
 use crate::error::Result;
 use crate::lm::ParamSpec;
 use crate::locate::{mismatch_table, MismatchRow, Variable};
-use crate::models::{BaseKind, Mechanism, RheoFamily, SizeModel, COHESION_D_REF};
+use crate::models::{
+    BaseKind, Mechanism, RheoFamily, SizeModel, CLOSURE_LOG10_K_DEFAULT, COHESION_D_REF,
+};
 use crate::recordings::RheoPoint;
 
 /// Flow curves against the mean-field family.
@@ -211,7 +213,7 @@ impl Problem for RheoProblem {
             );
         }
         format!(
-            "{} ({dl}; {sizes}; closure end values calibrated)",
+            "{} ({dl}; {sizes}; closure end values and shape calibrated)",
             self.family.kind.name()
         )
     }
@@ -383,7 +385,20 @@ impl RheoProblem {
         };
         let mu0 = (min_mu(&all) - 0.03).clamp(0.0, mu_dry);
         let phi0 = (max_phi(&all) + 0.01).clamp(phi_dry, 0.74);
-        vec![mu0, mu_dry, 0.3, 0.3f64.ln(), phi0, phi_dry, -0.1]
+        let ln_i0 = 0.3f64.ln();
+        vec![
+            mu0,
+            mu_dry,
+            0.3,
+            0.3,
+            ln_i0,
+            ln_i0,
+            phi0,
+            phi_dry,
+            -0.1,
+            -0.1,
+            CLOSURE_LOG10_K_DEFAULT,
+        ]
     }
 
     /// A start whose 𝓛*∞ of each grain size is the best of the shared grid for that size's own

@@ -4,8 +4,8 @@
 //!
 //! Why each exists: when no candidate holds the true physics, χ²/dof of every fit stays ≫ 1
 //! and a raw Δχ² is too large by that factor (McCullagh & Nelder, quasi-likelihood), so any
-//! candidate that bends the curves a little "passes"; a held-out error that is lower by less
-//! than its fold-to-fold scatter is no evidence; and a mechanism that lowers χ² but leaves the
+//! candidate that bends the curves a little "passes"; a held-out error worse than the base's by
+//! more than its fold-to-fold scatter marks an over-fit; and a mechanism that lowers χ² but leaves the
 //! located mismatch in place has explained nothing. `unexplained` is then the honest answer.
 
 use serde::Serialize;
@@ -21,7 +21,10 @@ pub const GATE_EXPLAINED: f64 = 0.5;
 /// own fit passes the goodness-of-fit test (the test left flags the candidate's form, not a
 /// missed mechanism: the residual structure is below the noise in χ²).
 pub const GATE_EXPLAINED_ADEQUATE: f64 = 0.8;
-/// The held-out error must improve by more than this many standard errors.
+/// A candidate whose held-out error is worse than the base's by more than this many standard
+/// errors is refused. The fold-to-fold scatter is large (about ten folds, each an
+/// extrapolation to a held-out level), so demanding a significant improvement would refuse real
+/// mechanisms that the likelihood ratio finds at p < 10⁻⁷; the guard refuses what predicts worse.
 pub const CV_SE_MULTIPLE: f64 = 1.0;
 
 /// p-value of the scaled likelihood-ratio statistic `t` = Δχ²/φ̂ for `k` extra parameters of

@@ -1,5 +1,6 @@
 //! `sweep diagnose --closure FILE`: the mean-field with a given closure table (as
-//! `sweep calibrate` writes from DEM runs): free are one 𝓛*∞ per grain size and B. The table is the truth's closure
+//! `sweep calibrate` writes from DEM runs): free are one 𝓛*∞ per grain size, B and the batch
+//! variances. The table is the truth's closure
 //! sampled at 11 values of μ_p (the diagnosis interpolates it by PCHIP), the recordings come from
 //! the synthetic truth (`truth.rs`).
 
@@ -39,9 +40,14 @@ fn fixed_closure_calibrates_two_parameters_and_finds_the_spread() {
     )
     .unwrap();
     assert_eq!(d.mechanism, "none", "{}", d.statement);
-    // Two grain sizes (0.8 and 3 mm), each with its 𝓛*∞, and B.
-    assert_eq!(d.base_parameters.len(), 3);
-    assert_eq!(d.dof_before, d.n_residuals - 3);
+    // Two grain sizes (0.8 and 3 mm), each with its 𝓛*∞, B, and the batch variances of μ
+    // and φ (eight batches), which this truth does not have.
+    assert_eq!(d.base_parameters.len(), 5);
+    assert_eq!(d.dof_before, d.n_residuals - 5);
+    for tau in ["tau_batch_mu", "tau_batch_phi"] {
+        let t = &d.base_parameters[tau];
+        assert!(t.value < 0.5, "{tau} = {} on data without offsets", t.value);
+    }
     assert!(d.chi2_dof_before < 1.3, "{}", d.chi2_dof_before);
     let lb = &d.base_parameters["log10_B_nm"];
     for size in ["0.8", "3"] {

@@ -4,25 +4,33 @@
 //! (the candidates are first-order forms, so for cohesion and stiffness the agreement is to
 //! O(C²) and O((P/E)^{4/3})).
 
-use sweep_diagnose::models::{BaseKind, Mechanism, RheoFamily};
+use sweep_diagnose::models::{BaseKind, Mechanism, RheoFamily, CLOSURE_K2};
 use sweep_diagnose::recordings::RheoPoint;
 use sweep_diagnose::rng::Rng;
 use sweep_diagnose::truth::{truth_point, Hidden, TruthMaterial};
 
 /// θ of the candidate family for the truth's material: the grid's two coated sizes share the
-/// truth's 𝓛*∞, ΔL is fixed at the truth's.
+/// truth's 𝓛*∞, ΔL is fixed at the truth's, the closure is the truth's sigmoid, and the batches
+/// have no offsets (τ = 0).
 fn theta_of(m: &TruthMaterial) -> Vec<f64> {
+    let (z, d) = (m.zero, m.dry);
     vec![
         m.l_star_inf.log10(),
         m.l_star_inf.log10(),
         (m.b_scale * 1e9).log10(),
-        m.zero[0],
-        m.dry[0],
-        m.dry[1] - m.dry[0],
-        m.dry[2].ln(),
-        m.zero[3],
-        m.dry[3],
-        m.dry[4] - m.dry[3],
+        z[0],
+        d[0],
+        z[1] - z[0],
+        d[1] - d[0],
+        z[2].ln(),
+        d[2].ln(),
+        z[3],
+        d[3],
+        z[4] - z[3],
+        d[4] - d[3],
+        0.5 * CLOSURE_K2.log10(),
+        0.0,
+        0.0,
     ]
 }
 

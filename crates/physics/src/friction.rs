@@ -184,6 +184,24 @@ impl FrictionLaw {
         self.mu_lub_inf + span * r + span * one_m_r * one_m_r / (s * (1.0 + r) + one_m_r)
     }
 
+    /// eq. (8) at ln(𝓛/𝓛*∞) instead of 𝓛/𝓛*∞: the same algebra with s = e^{2 ln(𝓛/𝓛*∞)/ΔL},
+    /// one `exp` in place of the platform-independent power of [`FrictionLaw::mu_p`]. For
+    /// averages over spreads of ln 𝓛 (quadrature nodes in ln 𝓛), where it is the hot path; it
+    /// agrees with `mu_p` to rounding but not bitwise, so the DEM keeps `mu_p`.
+    #[inline]
+    pub fn mu_p_ln(&self, ln_l_ratio: f64, b_tilde: f64) -> f64 {
+        let r = (-b_tilde).exp().min(1.0);
+        let one_m_r = 1.0 - r;
+        if one_m_r <= 0.0 {
+            return self.mu_dry;
+        }
+        let span = self.mu_dry - self.mu_lub_inf;
+        // ln 𝓛 = −∞ (𝓛 = 0) gives s = 0, μ_dry; NaN is treated as 𝓛 = 0.
+        let x = 2.0 * ln_l_ratio / self.delta_l;
+        let s = if x.is_nan() { 0.0 } else { x.min(700.0).exp() };
+        self.mu_lub_inf + span * r + span * one_m_r * one_m_r / (s * (1.0 + r) + one_m_r)
+    }
+
     /// eq. (8), validated: the law itself, `l_ratio` ≥ 0 and b̃ ≥ 0, all finite.
     pub fn mu_p_checked(&self, l_ratio: f64, b_tilde: f64) -> Result<f64, PhysicsError> {
         self.validate()?;

@@ -248,3 +248,19 @@ fn eq8_is_not_monotone_in_b_tilde_below_the_transition() {
     let rise = l.mu_p(0.5, 40.0) - l.mu_p(0.5, 1.0);
     assert!((0.0100..0.0115).contains(&rise), "{rise}");
 }
+
+#[test]
+fn eq8_in_ln_l_agrees_with_eq8_and_its_limits() {
+    let law = law();
+    for b in [0.0, 0.3, 1.0, 3.5, 8.0] {
+        for k in -40..=40 {
+            let l = 10f64.powf(0.2 * k as f64);
+            let (a, e) = (law.mu_p_ln(l.ln(), b), law.mu_p(l, b));
+            assert!(close(a, e, 1e-12), "b {b} L {l}: {a} vs {e}");
+        }
+        // 𝓛 → 0 is dry; 𝓛 → ∞ the plateau μ_lub(b̃), eq. (4); no NaN.
+        assert_eq!(law.mu_p_ln(f64::NEG_INFINITY, b), law.mu_dry);
+        assert!(close(law.mu_p_ln(1e6, b), law.mu_lub(b), 1e-12));
+        assert_eq!(law.mu_p_ln(f64::NAN, b), law.mu_dry);
+    }
+}

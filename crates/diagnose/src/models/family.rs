@@ -34,11 +34,18 @@ struct Decoded {
     ext: Option<ExtendedMeanField>,
 }
 
+/// log10 K of the default closure's sigmoid (`Closure::paper_default`, K² = 0.019022): the start
+/// of the calibrated shape.
+pub const CLOSURE_LOG10_K_DEFAULT: f64 = -0.860_4;
+
 /// The candidate family for flow curves.
 #[derive(Clone, Debug)]
 pub struct RheoFamily {
     pub kind: BaseKind,
     pub layout: Layout,
+    /// Batch of every recorded point, and their count ([`super::batch`]).
+    batch: Vec<usize>,
+    n_batches: usize,
     /// The table of an atlas base ([`BaseKind::Atlas`]).
     pub atlas: Option<std::sync::Arc<crate::atlas_base::AtlasTable>>,
     /// A given closure (e.g. DEM-calibrated) instead of a calibrated one.
@@ -63,9 +70,12 @@ impl RheoFamily {
         }
         // 24 nodes: exact for polynomials of degree 47 in z, ample for tanh over ±3σ.
         let (gh_z, gh_w) = gauss_hermite_normal(24);
+        let (batch, n_batches) = super::batch::batches(pts);
         Ok(RheoFamily {
             kind,
             layout: Layout::for_points(pts, delta_l, true),
+            batch,
+            n_batches,
             atlas: None,
             fixed_closure: None,
             gh_z,
@@ -104,21 +114,16 @@ impl RheoFamily {
     /// The calibrated closure: the default's sigmoid form through the fitted end values.
     fn calibrated_closure(&self, theta: &[f64]) -> Result<Closure> {
         let c = &theta[self.layout.i_closure()..];
-        let (dmu, i0, dphi) = (c[2], c[3].exp(), c[6]);
-        let ends = |mu_c: f64, phi_c: f64| ClosureParams {
-            mu_c,
-            mu_d: mu_c + dmu,
-            i0,
-            phi_c,
-            phi_m: phi_c + dphi,
+        // End j = 0 (μ_p = 0) or 1 (μ_dry), in the order of CLOSURE_NAMES.
+        let end = |j: usize| ClosureParams {
+            mu_c: c[j],
+            mu_d: c[j] + c[2 + j],
+            i0: c[4 + j].exp(),
+            phi_c: c[6 + j],
+            phi_m: c[6 + j] + c[8 + j],
         };
-        Closure::sigmoid(
-            ends(c[0], c[4]),
-            ends(c[1], c[5]),
-            MODEL_MU_DRY,
-            super::CLOSURE_K2.sqrt(),
-        )
-        .map_err(DiagnoseError::from)
+        Closure::sigmoid(end(0), end(1), MODEL_MU_DRY, 10f64.powf(c[10]))
+            .map_err(DiagnoseError::from)
     }
 
     fn decode(&self, theta: &[f64]) -> Result<Decoded> {
@@ -200,16 +205,17 @@ impl RheoFamily {
         match mech {
             Some((Mechanism::ContactDistribution, x)) if x[0] > 0.0 || x[1] != 0.0 => {
                 // Typical contact 𝓛 = 𝓛̄ (I/I_ref)^{q−1}, spread lognormally about it.
-                let l_typ = l * (i_eff / RATE_I_REF).powf(x[1]);
+                let ln_typ = l.ln() + x[1] * (i_eff / RATE_I_REF).ln();
                 let sig = x[0].max(0.0).sqrt();
-                self.gh(|z| Ok(dec.law.mu_p(l_typ * (sig * z).exp(), b_tilde)))
+                self.gh(|z| Ok(dec.law.mu_p_ln(ln_typ + sig * z, b_tilde)))
             }
             Some((Mechanism::CoatingHeterogeneity, x)) if x[0] > 0.0 => {
                 let sig = x[0].sqrt();
+                let ln_l = l.ln();
                 // Mean-preserving lognormal b: 𝓛 ∝ b (eq. 5) and b̃ ∝ b.
                 self.gh(|z| {
-                    let x = (sig * z - 0.5 * sig * sig).exp();
-                    Ok(dec.law.mu_p(l * x, b_tilde * x))
+                    let ln_x = sig * z - 0.5 * sig * sig;
+                    Ok(dec.law.mu_p_ln(ln_l + ln_x, b_tilde * ln_x.exp()))
                 })
             }
             _ => Ok(dec.law.mu_p(l, b_tilde)),
@@ -277,6 +283,13 @@ impl RheoFamily {
             let pt = &pts[k];
             r.push((pt.mu - q.mu) / pt.mu_err);
             r.push((pt.phi - q.phi) / pt.phi_err);
+        }
+        if let Some(it) = self.layout.i_tau() {
+            // Batch offsets: whitened residuals first (2 per point, what the structure tests
+            // read), then the determinant terms.
+            let tau = &theta[it..it + 2];
+            let pseudo = super::batch::whiten(&mut r, idx, &self.batch, self.n_batches, tau);
+            r.extend(pseudo);
         }
         Ok(r)
     }

@@ -7,7 +7,8 @@
 //! μ_p → (μ_c, μ_d, I0, φ_c, φ_m) is either calibrated (its end values) or given.
 //!
 //! θ layout: `[log10 𝓛*∞ per coated size | (a, k) of a power law in d] [log10 B/nm] [ΔL]
-//! [closure]`, where ΔL is present only when free and the closure block only when calibrated.
+//! [closure] [τ_μ, τ_φ]`, where ΔL is present only when free, the closure block only when
+//! calibrated, and the batch variances τ ([`super::batch`]) only with three batches or more.
 
 use crate::lm::ParamSpec;
 use crate::recordings::RheoPoint;
@@ -17,17 +18,25 @@ use crate::recordings::RheoPoint;
 pub const MAX_SIZE_LEVELS: usize = 4;
 
 /// Names of the calibrated closure's parameters, in θ order (after the block of 𝓛*∞, B, ΔL):
-/// the end values of the default's sigmoid; its shape K stays the default's (a free K absorbs
-/// a lognormal coating spread, which then cannot be named).
-pub const CLOSURE_NAMES: [&str; 7] = [
+/// the five constitutive parameters of eqs. (2)–(3) at μ_p = 0 and at μ_dry, and the scale K of
+/// the sigmoid between them. The DEM literature (physics notes) and the paper's own fits give
+/// no common I0 or μ_d − μ_c at both ends, and no one shape in μ_p, so none is imposed.
+pub const CLOSURE_NAMES: [&str; 11] = [
     "mu_c_frictionless",
     "mu_c_dry",
-    "mu_d_minus_mu_c",
-    "ln_I0",
+    "mu_d_minus_mu_c_frictionless",
+    "mu_d_minus_mu_c_dry",
+    "ln_I0_frictionless",
+    "ln_I0_dry",
     "phi_c_frictionless",
     "phi_c_dry",
-    "phi_m_minus_phi_c",
+    "phi_m_minus_phi_c_frictionless",
+    "phi_m_minus_phi_c_dry",
+    "log10_K_closure",
 ];
+
+/// Batches needed before their variance τ is estimated.
+pub const MIN_BATCHES: usize = 3;
 
 /// How 𝓛*∞ depends on grain size.
 #[derive(Clone, Debug, PartialEq)]
@@ -47,6 +56,8 @@ pub struct Layout {
     /// Whether the closure's end values and shape are calibrated (false: a given closure or an
     /// atlas supplies μ, φ).
     pub closure_free: bool,
+    /// Whether batch-to-batch offsets are a random effect with fitted variances τ_μ, τ_φ.
+    pub random_effects: bool,
 }
 
 impl Layout {
@@ -65,6 +76,7 @@ impl Layout {
             sizes,
             delta_l_fixed,
             closure_free,
+            random_effects: super::batch::batches(pts).1 >= MIN_BATCHES,
         }
     }
 
@@ -91,14 +103,24 @@ impl Layout {
         self.i_b() + 1 + usize::from(self.delta_l_fixed.is_none())
     }
 
+    /// Index of τ_μ (τ_φ follows) when batches are a random effect.
+    pub fn i_tau(&self) -> Option<usize> {
+        let c = if self.closure_free {
+            CLOSURE_NAMES.len()
+        } else {
+            0
+        };
+        self.random_effects.then(|| self.i_closure() + c)
+    }
+
     /// Number of base parameters.
     pub fn n_base(&self) -> usize {
-        self.i_closure()
-            + if self.closure_free {
-                CLOSURE_NAMES.len()
-            } else {
-                0
-            }
+        let c = if self.closure_free {
+            CLOSURE_NAMES.len()
+        } else {
+            0
+        };
+        self.i_closure() + c + if self.random_effects { 2 } else { 0 }
     }
 
     /// 𝓛*∞ at grain size `d` (m).
@@ -161,14 +183,22 @@ impl Layout {
                 (0.0, 0.6, 0.1),
                 (0.05, 0.8, 0.1),
                 (0.0, 1.5, 0.1),
+                (0.0, 1.5, 0.1),
+                (-6.0, 2.0, 1.0),
                 (-6.0, 2.0, 1.0),
                 (0.4, 0.75, 0.1),
                 (0.4, 0.75, 0.1),
                 (-0.6, 0.2, 0.1),
+                (-0.6, 0.2, 0.1),
+                (-2.5, 0.5, 0.1),
             ];
             for (name, (lo, hi, sc)) in CLOSURE_NAMES.iter().zip(b) {
                 v.push(s((*name).into(), lo, hi, sc));
             }
+        }
+        if self.random_effects {
+            v.push(s("tau_batch_mu".into(), 0.0, 6.0, 0.1));
+            v.push(s("tau_batch_phi".into(), 0.0, 6.0, 0.1));
         }
         v
     }
@@ -186,6 +216,10 @@ impl Layout {
         }
         if self.closure_free {
             t.extend_from_slice(closure);
+        }
+        if self.random_effects {
+            // Not 0: there the gradient in τ vanishes (a stationary point), see batch.rs.
+            t.extend([0.5, 0.5]);
         }
         t
     }
@@ -217,18 +251,21 @@ mod tests {
         let l = Layout::for_points(&pts, None, true);
         assert_eq!(l.sizes, SizeModel::Levels(vec![0.8e-3, 3e-3]));
         assert_eq!((l.i_b(), l.i_delta_l(), l.i_closure()), (2, Some(3), 4));
-        assert_eq!(l.n_base(), 11);
+        // Four batches (d, b): their variances follow the closure.
+        assert_eq!(l.i_tau(), Some(15));
+        assert_eq!(l.n_base(), 17);
         assert_eq!(l.specs().len(), l.n_base());
-        let theta = l.start(-7.0, 1.8, 0.9, &[0.0; 7]);
+        let theta = l.start(-7.0, 1.8, 0.9, &[0.0; 11]);
+        assert_eq!(theta.len(), l.n_base());
         let mut t = theta.clone();
         t[1] = -5.0;
         assert!((l.l_star_inf(&t, 3e-3) - 1e-5).abs() < 1e-18);
         assert!((l.l_star_inf(&t, 0.8e-3) - 1e-7).abs() < 1e-20);
         assert!((l.b_scale(&t) - 10f64.powf(1.8) * 1e-9).abs() < 1e-15);
         assert_eq!(l.delta_l(&t), 0.9);
-        let fixed = Layout::for_points(&pts, Some(0.7), false);
-        assert_eq!(fixed.n_base(), 3);
-        assert_eq!(fixed.delta_l(&[0.0, 0.0, 2.0]), 0.7);
+        let fixed = Layout::for_points(&pts[..2], Some(0.7), false);
+        assert_eq!(fixed.n_base(), 2);
+        assert_eq!(fixed.delta_l(&[0.0, 2.0]), 0.7);
     }
 
     #[test]

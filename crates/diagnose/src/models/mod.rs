@@ -6,11 +6,12 @@
 //! This is what the diagnosis fits. The synthetic truths in [`crate::truth`] and
 //! [`crate::outfamily`] share no code with it.
 
+pub mod batch;
 pub mod family;
 pub mod layout;
 pub mod mechanism;
 
-pub use family::{Prediction, RheoFamily};
+pub use family::{Prediction, RheoFamily, CLOSURE_LOG10_K_DEFAULT};
 pub use layout::{Layout, SizeModel, CLOSURE_NAMES, MAX_SIZE_LEVELS};
 pub use mechanism::{
     MechInfo, Mechanism, COHESION_D_REF, RATE_I_REF, STIFFNESS_C_DELTA, STIFFNESS_C_MU,
