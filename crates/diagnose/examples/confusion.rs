@@ -96,7 +96,7 @@ fn main() {
         let trials = run_parallel(jobs);
         let sum = summarise(&trials);
         let mut cols: Vec<&str> = names.to_vec();
-        cols.push("none");
+        cols.extend(["none", "unexplained"]);
         report += &format!("### {label}\n\n");
         report += &markdown(&sum, &cols);
         report += "\n";

@@ -212,7 +212,7 @@ pub fn fit_base(pb: &dyn Problem, idx: &[usize], warm: Option<&[f64]>) -> Result
     }
     let best = best.ok_or_else(|| DiagnoseError::Fit {
         model: "base".into(),
-        reason: "no starting point gave finite residuals".into(),
+        reason: "no starting point converged (or gave finite residuals)".into(),
     })?;
     lm::fit("base", f, &best.theta, &specs, opts(300))
 }

@@ -177,7 +177,15 @@ where
                 trial[i] += step[ii];
             }
             clip(&mut trial);
-            let rt = f(&trial)?;
+            // A trial the model refuses (e.g. a closure with φ_m ≤ 0 inside the box) is a
+            // rejected step, not the end of the fit.
+            let Ok(rt) = f(&trial) else {
+                lambda *= 10.0;
+                if lambda > 1e12 {
+                    break;
+                }
+                continue;
+            };
             let ct = chi2_of(&rt);
             if ct.is_finite() && ct < chi2 {
                 let rel = (chi2 - ct) / chi2.max(1e-300);
@@ -282,6 +290,21 @@ mod tests {
         let det = ja * jk - jak * jak;
         assert!((fr.cov[0][0] - jk / det).abs() / (jk / det) < 1e-3);
         assert!((fr.cov[1][1] - ja / det).abs() / (ja / det) < 1e-3);
+    }
+
+    #[test]
+    fn a_refused_trial_is_a_rejected_step() {
+        // The model refuses t > 1.5 inside the box [0, 10]; r = atan(t − 1) from t = 0 has its
+        // Gauss–Newton step to t ≈ 1.57, in the refused region; the optimum t = 1 is found.
+        let res = |t: &[f64]| -> Result<Vec<f64>> {
+            if t[0] > 1.5 {
+                return Err(DiagnoseError::Insufficient("refused".into()));
+            }
+            Ok(vec![(t[0] - 1.0).atan()])
+        };
+        let specs = [spec("t", 0.0, 10.0)];
+        let fr = fit("refuse", res, &[0.0], &specs, LmOptions::default()).unwrap();
+        assert!((fr.theta[0] - 1.0).abs() < 1e-6, "{:?}", fr.theta);
     }
 
     #[test]

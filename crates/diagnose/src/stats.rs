@@ -1,172 +1,31 @@
-//! Special functions and the statistical tests used to locate mismatches and to accept a
-//! mechanism: normal and χ² tails, the 50:50 χ̄² mixture for a parameter on its bound, the
-//! Wald–Wolfowitz runs test, Spearman's rank correlation and a binned-mean χ² test.
+//! The statistical tests used to locate mismatches and to accept a mechanism: normal, χ² and F
+//! tails (the special functions from `statrs`), the 50:50 χ̄² mixture for a parameter on its
+//! bound, the Wald–Wolfowitz runs test, Spearman's rank correlation, a binned-mean χ² test, and
+//! the Gauss–Hermite rule of the spreads' quadratures.
 
 use std::f64::consts::PI;
 
-/// Complementary error function, |relative error| < 1.2e-7 (Numerical Recipes `erfcc`).
-pub fn erfc(x: f64) -> f64 {
-    let z = x.abs();
-    let t = 1.0 / (1.0 + 0.5 * z);
-    let poly = -z * z - 1.265_512_23
-        + t * (1.000_023_68
-            + t * (0.374_091_96
-                + t * (0.096_784_18
-                    + t * (-0.186_288_06
-                        + t * (0.278_868_07
-                            + t * (-1.135_203_98
-                                + t * (1.488_515_87 + t * (-0.822_152_23 + t * 0.170_872_77))))))));
-    let r = t * poly.exp();
-    if x >= 0.0 {
-        r
-    } else {
-        2.0 - r
-    }
-}
-
-/// Standard normal upper tail P(Z > z).
+/// Standard normal upper tail P(Z > z) (statrs).
 pub fn normal_sf(z: f64) -> f64 {
-    0.5 * erfc(z / std::f64::consts::SQRT_2)
+    0.5 * statrs::function::erf::erfc(z / std::f64::consts::SQRT_2)
 }
 
-/// Standard normal quantile Φ⁻¹(p) (Acklam's rational approximation refined by one Halley step).
+/// Standard normal quantile Φ⁻¹(p) for p in (0, 1) (statrs).
 pub fn normal_quantile(p: f64) -> f64 {
-    if p <= 0.0 {
-        return f64::NEG_INFINITY;
-    }
-    if p >= 1.0 {
-        return f64::INFINITY;
-    }
-    const A: [f64; 6] = [
-        -3.969_683_028_665_376e1,
-        2.209_460_984_245_205e2,
-        -2.759_285_104_469_687e2,
-        1.383_577_518_672_69e2,
-        -3.066_479_806_614_716e1,
-        2.506_628_277_459_239,
-    ];
-    const B: [f64; 5] = [
-        -5.447_609_879_822_406e1,
-        1.615_858_368_580_409e2,
-        -1.556_989_798_598_866e2,
-        6.680_131_188_771_972e1,
-        -1.328_068_155_288_572e1,
-    ];
-    const C: [f64; 6] = [
-        -7.784_894_002_430_293e-3,
-        -3.223_964_580_411_365e-1,
-        -2.400_758_277_161_838,
-        -2.549_732_539_343_734,
-        4.374_664_141_464_968,
-        2.938_163_982_698_783,
-    ];
-    const D: [f64; 4] = [
-        7.784_695_709_041_462e-3,
-        3.224_671_290_700_398e-1,
-        2.445_134_137_142_996,
-        3.754_408_661_907_416,
-    ];
-    let pl = 0.02425;
-    let x = if p < pl {
-        let q = (-2.0 * p.ln()).sqrt();
-        (((((C[0] * q + C[1]) * q + C[2]) * q + C[3]) * q + C[4]) * q + C[5])
-            / ((((D[0] * q + D[1]) * q + D[2]) * q + D[3]) * q + 1.0)
-    } else if p <= 1.0 - pl {
-        let q = p - 0.5;
-        let r = q * q;
-        (((((A[0] * r + A[1]) * r + A[2]) * r + A[3]) * r + A[4]) * r + A[5]) * q
-            / (((((B[0] * r + B[1]) * r + B[2]) * r + B[3]) * r + B[4]) * r + 1.0)
-    } else {
-        let q = (-2.0 * (1.0 - p).ln()).sqrt();
-        -(((((C[0] * q + C[1]) * q + C[2]) * q + C[3]) * q + C[4]) * q + C[5])
-            / ((((D[0] * q + D[1]) * q + D[2]) * q + D[3]) * q + 1.0)
-    };
-    // One Halley step on Φ(x) − p.
-    let e = 0.5 * erfc(-x / std::f64::consts::SQRT_2) - p;
-    let u = e * (2.0 * PI).sqrt() * (x * x / 2.0).exp();
-    x - u / (1.0 + x * u / 2.0)
+    use statrs::distribution::{ContinuousCDF, Normal};
+    Normal::standard().inverse_cdf(p)
 }
 
-/// ln Γ(x) for x > 0 (Lanczos, g = 7, n = 9).
-pub fn ln_gamma(x: f64) -> f64 {
-    const G: [f64; 9] = [
-        0.999_999_999_999_809_9,
-        676.520_368_121_885_1,
-        -1_259.139_216_722_402_8,
-        771.323_428_777_653_1,
-        -176.615_029_162_140_6,
-        12.507_343_278_686_905,
-        -0.138_571_095_265_720_12,
-        9.984_369_578_019_572e-6,
-        1.505_632_735_149_311_6e-7,
-    ];
-    if x < 0.5 {
-        return (PI / (PI * x).sin()).ln() - ln_gamma(1.0 - x);
-    }
-    let x = x - 1.0;
-    let mut a = G[0];
-    let t = x + 7.5;
-    for (i, g) in G.iter().enumerate().skip(1) {
-        a += g / (x + i as f64);
-    }
-    0.5 * (2.0 * PI).ln() + (x + 0.5) * t.ln() - t + a.ln()
-}
-
-/// Regularised upper incomplete gamma Q(a, x).
-pub fn gamma_q(a: f64, x: f64) -> f64 {
-    if x <= 0.0 {
-        return 1.0;
-    }
-    if x < a + 1.0 {
-        // Series for P(a, x).
-        let mut sum = 1.0 / a;
-        let mut del = sum;
-        let mut ap = a;
-        for _ in 0..1000 {
-            ap += 1.0;
-            del *= x / ap;
-            sum += del;
-            if del.abs() < sum.abs() * 1e-15 {
-                break;
-            }
-        }
-        let p = sum * (-x + a * x.ln() - ln_gamma(a)).exp();
-        (1.0 - p).clamp(0.0, 1.0)
-    } else {
-        // Lentz continued fraction for Q(a, x).
-        let tiny = 1e-300;
-        let mut b = x + 1.0 - a;
-        let mut c = 1.0 / tiny;
-        let mut d = 1.0 / b;
-        let mut h = d;
-        for i in 1..1000 {
-            let an = -(i as f64) * (i as f64 - a);
-            b += 2.0;
-            d = an * d + b;
-            if d.abs() < tiny {
-                d = tiny;
-            }
-            c = b + an / c;
-            if c.abs() < tiny {
-                c = tiny;
-            }
-            d = 1.0 / d;
-            let del = d * c;
-            h *= del;
-            if (del - 1.0).abs() < 1e-15 {
-                break;
-            }
-        }
-        ((-x + a * x.ln() - ln_gamma(a)).exp() * h).clamp(0.0, 1.0)
-    }
-}
-
-/// χ² upper tail P(X > x) with `k` degrees of freedom.
+/// χ² upper tail P(X > x) with `k` degrees of freedom: the regularised upper incomplete gamma
+/// Q(k/2, x/2) (statrs).
 pub fn chi2_sf(x: f64, k: f64) -> f64 {
     if k <= 0.0 {
         return if x > 0.0 { 0.0 } else { 1.0 };
     }
-    gamma_q(k / 2.0, x / 2.0)
+    if x <= 0.0 {
+        return 1.0;
+    }
+    statrs::function::gamma::gamma_ur(k / 2.0, x / 2.0)
 }
 
 /// p-value of a likelihood-ratio statistic `t` = Δχ² for ONE parameter whose null value lies
@@ -377,6 +236,9 @@ mod tests {
         assert!((chi2_sf(124.342, 100.0) - 0.05).abs() < 1e-4);
         assert!((chibar2_pvalue(2.705_543_5) - 0.05).abs() < 1e-6);
         assert_eq!(chibar2_pvalue(0.0), 1.0);
+        // F tables: F_0.05(10, 20) = 2.3479, F_0.01(5, 100) = 3.2059.
+        assert!((f_sf(2.347_9, 10.0, 20.0) - 0.05).abs() < 1e-4);
+        assert!((f_sf(3.205_9, 5.0, 100.0) - 0.01).abs() < 1e-4);
         for p in [1e-4, 0.01, 0.3, 0.5, 0.9, 0.999] {
             let z = normal_quantile(p);
             assert!((1.0 - normal_sf(z) - p).abs() < 1e-7 * p.max(1e-3), "p {p}");

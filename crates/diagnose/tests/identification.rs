@@ -53,7 +53,7 @@ fn rheology_reduced_matrix_meets_targets() {
     let trials = run(jobs, false);
     let s = summarise(&trials);
     let mut cols = names.to_vec();
-    cols.push("none");
+    cols.extend(["none", "unexplained"]);
     eprintln!("{}", markdown(&s, &cols));
     for t in &trials {
         eprintln!(
