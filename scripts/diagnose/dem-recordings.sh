@@ -106,8 +106,8 @@ if "$SWEEP" synth --help | grep -q -- --from-dem; then
   done
   "$SWEEP" diagnose --recordings data/recordings/dem-contact-distribution.csv --model meanfield_ext \
     --json "$OUT/dem-contact-distribution-ext.json" >"$OUT/dem-contact-distribution-ext.txt"
-  # With the DEM grains' own closure (`sweep calibrate`'s table; 2 free parameters). The
-  # committed reports used the 12:03 UTC snapshot of that file, docs/diagnose/dem-closure-snapshot.csv.
+  # With the DEM grains' own closure (a snapshot of `sweep calibrate`'s table,
+  # docs/diagnose/dem-closure-snapshot.csv): the base then calibrates only L*_inf, B, Delta_L.
   CLOSURE="${CLOSURE:-$OUT/dem-closure-snapshot.csv}"
   if [ -f "$CLOSURE" ]; then
     for set in contact-distribution cohesion; do
