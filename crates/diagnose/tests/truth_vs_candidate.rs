@@ -130,7 +130,7 @@ fn first_order_mechanisms_agree() {
         Hidden::ParticleStiffness {
             compliance_per_mpa: 0.05,
         },
-        Some((Mechanism::ParticleStiffness, &[a])),
+        Some((Mechanism::ParticleStiffness, &[a, 1.0])),
     );
     assert!(dmu < 1e-4 && dphi < 1e-4, "stiffness {dmu} {dphi}");
 }

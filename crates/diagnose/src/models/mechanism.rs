@@ -17,9 +17,8 @@ use crate::recordings::RheoPoint;
 pub const COHESION_D_REF: f64 = 1e-3;
 /// Reference pressure of the stiffness parameter a = (P_ref/E)^{2/3} (Pa).
 pub const STIFFNESS_P_REF: f64 = 1e3;
-/// Overlap δ/d = C_δ (P/E)^{2/3}; φ gains 3δ/d, μ loses C_μ δ/d (first order).
+/// Overlap δ/d = C_δ (P/E)^{2/3}; φ gains 3δ/d (first order), μ loses k_μ δ/d (fitted).
 pub const STIFFNESS_C_DELTA: f64 = 1.0;
-pub const STIFFNESS_C_MU: f64 = 1.0;
 /// Inertial number about which the rate exponents of the slip and the spread pivot.
 pub const RATE_I_REF: f64 = 0.02;
 
@@ -119,7 +118,7 @@ impl Mechanism {
                 reported: "E",
                 unit: "Pa (effective contact modulus)",
                 plausible: (1e5, f64::INFINITY),
-                physics: "soft contacts: overlap delta/d = (P/E)^(2/3) raises phi by 3 delta/d and lowers mu by delta/d; fitted a = (1 kPa/E)^(2/3)",
+                physics: "soft contacts: overlap delta/d = (P/E)^(2/3) raises phi by 3 delta/d (geometry) and lowers mu by k_mu delta/d (contact mechanics, its own coefficient); fitted a = (1 kPa/E)^(2/3)",
                 reveal: "uncoated grains over a wide pressure range (P/E varying by >10x)",
             },
         }
@@ -147,7 +146,10 @@ impl Mechanism {
                 spec("s_wall", 0.0, 20.0, 0.3),
                 spec("n_rate", -0.5, 1.5, 0.1),
             ],
-            Mechanism::ParticleStiffness => vec![spec("a_stiff", 0.0, 0.05, 1e-3)],
+            Mechanism::ParticleStiffness => vec![
+                spec("a_stiff", 0.0, 0.05, 1e-3),
+                spec("k_mu", 0.0, 5.0, 0.1),
+            ],
         }
     }
 
@@ -180,7 +182,7 @@ impl Mechanism {
                 vec![1.5, 0.5],
                 vec![5.0, 0.3],
             ],
-            Mechanism::ParticleStiffness => vec![vec![1e-4], vec![1e-3], vec![5e-3]],
+            Mechanism::ParticleStiffness => vec![vec![1e-4, 1.0], vec![1e-3, 1.0], vec![5e-3, 1.0]],
         }
     }
 
@@ -260,7 +262,7 @@ pub fn bulk_inertial_number(mech: Option<(Mechanism, &[f64])>, pt: &RheoPoint) -
 }
 
 /// The mechanisms that act after the base model: cohesion (μ → μ(1 + C), φ → φ(1 − k_φ C)) and
-/// soft contacts (δ/d = a (P/P_ref)^{2/3}: φ → φ(1 + 3δ/d), μ → μ(1 − δ/d)).
+/// soft contacts (δ/d = a (P/P_ref)^{2/3}: φ → φ(1 + 3δ/d), μ → μ(1 − k_μ δ/d)).
 pub fn post_mechanism(
     mech: Option<(Mechanism, &[f64])>,
     pt: &RheoPoint,
@@ -286,7 +288,7 @@ pub fn post_mechanism(
         Some((Mechanism::ParticleStiffness, x)) => {
             let k_inv = STIFFNESS_C_DELTA * x[0] * (pt.p / STIFFNESS_P_REF).powf(2.0 / 3.0);
             phi += 3.0 * phi * k_inv;
-            mu -= STIFFNESS_C_MU * mu * k_inv;
+            mu -= x[1] * mu * k_inv;
         }
         _ => {}
     }

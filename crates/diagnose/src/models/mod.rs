@@ -14,8 +14,7 @@ pub mod mechanism;
 pub use family::{Prediction, RheoFamily, CLOSURE_LOG10_K_DEFAULT};
 pub use layout::{Layout, SizeModel, CLOSURE_NAMES, MAX_SIZE_LEVELS};
 pub use mechanism::{
-    MechInfo, Mechanism, COHESION_D_REF, RATE_I_REF, STIFFNESS_C_DELTA, STIFFNESS_C_MU,
-    STIFFNESS_P_REF,
+    MechInfo, Mechanism, COHESION_D_REF, RATE_I_REF, STIFFNESS_C_DELTA, STIFFNESS_P_REF,
 };
 
 /// K² of the default closure's sigmoid g(μ_p) = μ_p²/(μ_p² + K²) (normalised to g(μ_dry) = 1),
