@@ -27,22 +27,32 @@ pub struct Prediction {
 
 /// The base model at one θ: friction law (with its ΔL), closure, B and, for `meanfield_ext`,
 /// the averaged friction of Appendix A.
-struct Decoded {
+struct Decoded<'a> {
     law: FrictionLaw,
     closure: Closure,
     b_scale: f64,
-    ext: Option<ExtendedMeanField>,
+    ext: Option<std::borrow::Cow<'a, ExtendedMeanField>>,
 }
 
 /// log10 K of the default closure's sigmoid (`Closure::paper_default`, K² = 0.019022): the start
 /// of the calibrated shape.
 pub const CLOSURE_LOG10_K_DEFAULT: f64 = -0.860_4;
 
+/// Appendix A's averaged friction (eqs. S1–S3) for a friction law; the closure is not used.
+fn extended(law: FrictionLaw) -> Result<ExtendedMeanField> {
+    Ok(ExtendedMeanField::new(
+        MeanField::new(law, Closure::paper_default()),
+        ContactDistribution::default(),
+    )?)
+}
+
 /// The candidate family for flow curves.
 #[derive(Clone, Debug)]
 pub struct RheoFamily {
     pub kind: BaseKind,
     pub layout: Layout,
+    /// Appendix A's averaged friction when ΔL is fixed (`meanfield_ext` only).
+    ext_fixed: Option<ExtendedMeanField>,
     /// Batch of every recorded point, and their count ([`super::batch`]).
     batch: Vec<usize>,
     n_batches: usize,
@@ -70,10 +80,19 @@ impl RheoFamily {
         }
         // 24 nodes: exact for polynomials of degree 47 in z, ample for tanh over ±3σ.
         let (gh_z, gh_w) = gauss_hermite_normal(24);
+        let ext_fixed = match (kind, delta_l) {
+            (BaseKind::MeanFieldExt, Some(dl)) => Some(extended(FrictionLaw::new(
+                MODEL_MU_DRY,
+                MODEL_MU_LUB_INF,
+                dl,
+            )?)?),
+            _ => None,
+        };
         let (batch, n_batches) = super::batch::batches(pts);
         Ok(RheoFamily {
             kind,
             layout: Layout::for_points(pts, delta_l, true),
+            ext_fixed,
             batch,
             n_batches,
             atlas: None,
@@ -126,18 +145,16 @@ impl RheoFamily {
             .map_err(DiagnoseError::from)
     }
 
-    fn decode(&self, theta: &[f64]) -> Result<Decoded> {
+    fn decode(&self, theta: &[f64]) -> Result<Decoded<'_>> {
         let law = FrictionLaw::new(MODEL_MU_DRY, MODEL_MU_LUB_INF, self.layout.delta_l(theta))?;
         let closure = match &self.fixed_closure {
             Some(c) => c.clone(),
             None => self.calibrated_closure(theta)?,
         };
-        let ext = match self.kind {
-            // The averaging plan depends on ΔL, so it is built for each θ.
-            BaseKind::MeanFieldExt => Some(ExtendedMeanField::new(
-                MeanField::new(law, Closure::paper_default()),
-                ContactDistribution::default(),
-            )?),
+        // The averaging plan depends on ΔL: built once when ΔL is fixed, for each θ when fitted.
+        let ext = match (&self.ext_fixed, self.kind) {
+            (Some(e), _) => Some(std::borrow::Cow::Borrowed(e)),
+            (None, BaseKind::MeanFieldExt) => Some(std::borrow::Cow::Owned(extended(law)?)),
             _ => None,
         };
         Ok(Decoded {
